@@ -1,0 +1,102 @@
+"""Configuration of the label-placement environment.
+
+Defaults are the authors' public implementation (REFERENCE.md), which produced the paper's tables; the
+paper's text differs in a few places and is available as the named preset ``paper-text``. Every timing,
+reward and observation setting is a field here so that ablations change a value, not code.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+from rllabel.errors import RLLabelError
+from rllabel.geometry.occlusion import DEFAULT_GRID
+from rllabel.scene.layout import Layout
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Reward terms; the occlusion and crossing terms are given every physics step, movement every decision."""
+
+    occlusion_penalty: float = 0.1
+    """Penalty per occlusion (the label covers something, and/or is covered by a label in front)."""
+    occlusion_bonus: float = 0.01
+    """Bonus when the label has no occlusion (the paper's text says 0.1)."""
+    crossing_penalty: float = 0.1
+    """Penalty per other leader line crossed by the label's leader line."""
+    crossing_bonus: float = 0.01
+    """Bonus when the leader line crosses nothing (the paper's text says 0.1)."""
+    movement_penalty: float = 0.001
+    """Per axis and decision: penalty for moving, the same amount as a bonus for not moving (NBA 0.001, STU 0.0005)."""
+
+
+@dataclass(frozen=True)
+class ObservationConfig:
+    """Ray-space observation (screen u, v and camera depth)."""
+
+    num_neighbours: int = 15
+    """Nearest other objects and labels (by screen distance) each label sees."""
+    frame_stack: int = 3
+    """Frames of the self vector stacked."""
+    depth_scale: float = 20.0
+    """Camera depth is divided by this (m) so features are O(1)."""
+    velocity_scale: float = 4.0
+    """Velocities are divided by this (m/s, the label speed cap)."""
+
+
+@dataclass(frozen=True)
+class LabelEnvConfig:
+    """Everything that defines the label-placement task, separate from the learning algorithm."""
+
+    layout: Layout = Layout()
+    """Sizes and label dynamics."""
+    reward: RewardConfig = RewardConfig()
+    observation: ObservationConfig = ObservationConfig()
+    move_unit: float = 3.0
+    """Velocity change (m/s) of a full action (the paper's maxAcc): 3 NBA, 2 STU."""
+    no_move_threshold: float = 0.005
+    """Action components with abs below this count as 'no move' and give no impulse (0.005 NBA, 0.001 STU)."""
+    physics_steps_per_decision: int = 5
+    """0.1 s decisions of 0.02 s physics steps."""
+    physics_steps_per_row: int = 2
+    """Objects advance one 25 Hz data row every two physics steps, as in the authors' code."""
+    interpolate_objects: bool = False
+    """Linearly interpolate object positions between data rows instead of holding each row."""
+    ray_grid: tuple[float, ...] = DEFAULT_GRID
+    """Occlusion ray grid, fractions of the panel's width and height."""
+    num_controlled: int | None = None
+    """Labels the policy controls per scene (the curriculum); the rest stay above their objects. None = all."""
+    yaw_range: tuple[float, float] = (0.0, 0.0)
+    """Head yaw (degrees) drawn uniformly per episode; (0, 0) = the authors' fixed viewpoint."""
+    pitch_range: tuple[float, float] = (45.0, 45.0)
+    """Head pitch downwards (degrees) drawn uniformly per episode."""
+
+    @property
+    def decision_dt(self) -> float:
+        return self.physics_steps_per_decision * self.layout.physics_dt
+
+
+DATASET_DEFAULTS = {
+    "nba": dict(square_half=1.2, move_unit=3.0, no_move_threshold=0.005, movement_penalty=0.001),
+    "stu": dict(square_half=1.5, move_unit=2.0, no_move_threshold=0.001, movement_penalty=0.0005),
+}
+PRESETS = ("faithful", "paper-text")
+
+
+def env_config(dataset: str = "nba", preset: str = "faithful", **overrides) -> LabelEnvConfig:
+    """The environment configuration for a data set ('nba' or 'stu'; court-like data uses 'nba').
+
+    ``paper-text`` applies the paper's text where it differs from the code: +0.1 no-occlusion and
+    no-crossing bonuses (the curriculum and acceleration differences live in the training config).
+    """
+    if preset not in PRESETS:
+        raise RLLabelError(f"unknown preset {preset!r}; expected one of {', '.join(PRESETS)}")
+    d = DATASET_DEFAULTS["stu" if dataset == "stu" else "nba"]
+    reward = RewardConfig(movement_penalty=d["movement_penalty"])
+    if preset == "paper-text":
+        reward = replace(reward, occlusion_bonus=0.1, crossing_bonus=0.1)
+    cfg = LabelEnvConfig(
+        layout=Layout(square_half=d["square_half"]), reward=reward, move_unit=d["move_unit"],
+        no_move_threshold=d["no_move_threshold"],
+    )
+    return replace(cfg, **overrides) if overrides else cfg

@@ -1,0 +1,92 @@
+"""Ray-space observations of every label, vectorised over [batch, agents].
+
+A point in ray space is (u, v, depth / depth_scale): its normalised screen position and its camera depth,
+which keeps both what the viewer sees and how far away it is (paper, Sec. 4.1). Velocities and normals are
+expressed in the camera frame. Per label:
+
+* self (18 values): label ray position, label velocity, panel normal, own object position relative to
+  the label, object velocity minus label velocity, object normal (heading);
+* neighbours (K x 13): the K nearest other labels and objects by screen distance, each with a type flag
+  (1 object, 0 label), position, velocity and normal relative to the label, and for labels the position of
+  their leader line's object end relative to the label (zeros for objects).
+
+The self vector of the last ``frame_stack`` decisions is stacked by the caller.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rllabel.geometry.camera import Camera
+from rllabel.geometry.occlusion import Projected
+
+SELF_DIM = 18
+NEIGHBOUR_DIM = 13
+HEADING_MIN_SPEED = 0.05
+"""Objects slower than this (m/s) have no heading: their normal is zero."""
+
+
+def ray_points(cam: Camera, cam_xyz: np.ndarray, depth: np.ndarray, depth_scale: float) -> np.ndarray:
+    """Camera coordinates [..., 3] -> ray space (u, v, depth / depth_scale)."""
+    uv = cam.tangent_to_uv(cam_xyz[..., :2] / depth[..., None])
+    return np.concatenate([uv, (depth / depth_scale)[..., None]], -1)
+
+
+def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, object_vel: np.ndarray,
+                      present: np.ndarray, num_neighbours: int, depth_scale: float, velocity_scale: float):
+    """Self features [B, N, 18], neighbour features [B, N, K, 13] and neighbour mask [B, N, K].
+
+    Args:
+        label_vel, object_vel: [B, N, 3] world velocities (m/s).
+        present: [B, N] bool; absent agents get zero features and no neighbours, and are never neighbours.
+    """
+    b, n = present.shape
+    rot = cam.rot
+    p_l = ray_points(cam, proj.label_cam, proj.label_depth, depth_scale)
+    p_o = ray_points(cam, proj.object_cam, proj.object_depth, depth_scale)
+    v_l = np.matmul(label_vel, rot) / velocity_scale
+    v_o = np.matmul(object_vel, rot) / velocity_scale
+    n_l = np.broadcast_to(np.array([0.0, 0.0, 1.0]), (b, n, 3))  # screen-aligned panels face the camera
+    speed = np.linalg.norm(object_vel[..., :2], axis=-1, keepdims=True)
+    heading = np.where(speed > HEADING_MIN_SPEED, object_vel / np.maximum(speed, 1e-9), 0.0)
+    n_o = np.matmul(heading, rot)
+    self_feat = np.concatenate([p_l, v_l, n_l, p_o - p_l, v_o - v_l, n_o], -1)
+    self_feat *= present[..., None]
+
+    # Candidates: other labels (0..N-1) then other objects (N..2N-1), by screen distance in pixel-like units.
+    du = p_l[:, None, :, 0] - p_l[:, :, None, 0]
+    dv = p_l[:, None, :, 1] - p_l[:, :, None, 1]
+    ou = p_o[:, None, :, 0] - p_l[:, :, None, 0]
+    ov = p_o[:, None, :, 1] - p_l[:, :, None, 1]
+    a2 = cam.aspect ** 2
+    dist = np.concatenate([a2 * du * du + dv * dv, a2 * ou * ou + ov * ov], -1)  # squared, [B, N, 2N]
+    valid = np.concatenate([present, present], 1)[:, None, :] & present[:, :, None]
+    eye = np.eye(n, dtype=bool)
+    valid &= ~np.concatenate([eye, eye], 1)[None]
+    dist = np.where(valid, dist, np.inf)
+    k = num_neighbours
+    m = 2 * n
+    if m > k:
+        part = np.argpartition(dist, k - 1, axis=-1)[..., :k]
+        order = np.take_along_axis(part, np.argsort(np.take_along_axis(dist, part, -1), -1), -1)
+    else:
+        order = np.argsort(dist, axis=-1)
+    kk = order.shape[-1]
+    mask = np.isfinite(np.take_along_axis(dist, order, -1))
+    # One table of absolute candidate features, gathered once, then made relative to the label by one
+    # subtraction: [is_object, position, velocity, normal, leader end].
+    zeros3 = np.zeros_like(p_l)
+    cand = np.concatenate([
+        np.concatenate([np.zeros((b, n, 1)), p_l, v_l, n_l, p_o], -1),
+        np.concatenate([np.ones((b, n, 1)), p_o, v_o, n_o, zeros3], -1),
+    ], 1)  # [B, 2N, 13]
+    gathered = cand[np.arange(b)[:, None, None], order]  # [B, N, K, 13]
+    rel = np.concatenate([np.zeros((b, n, 1)), p_l, v_l, zeros3, p_l], -1)[:, :, None, :]
+    neigh = gathered - rel
+    is_obj = gathered[..., :1] > 0.5
+    neigh[..., 10:13] = np.where(is_obj, 0.0, neigh[..., 10:13])
+    neigh *= mask[..., None]
+    if kk < k:  # fewer candidates than slots: pad
+        neigh = np.concatenate([neigh, np.zeros((b, n, k - kk, NEIGHBOUR_DIM))], 2)
+        mask = np.concatenate([mask, np.zeros((b, n, k - kk), bool)], 2)
+    return self_feat, neigh, mask

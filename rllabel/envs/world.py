@@ -1,0 +1,250 @@
+"""The label-placement simulation in numpy: scenes, MuJoCo physics, geometry, rewards, observations.
+
+This is the whole task without torch. The TorchRL environment (``label_env.py``) is a thin wrapper that
+converts its arrays to tensordicts; baselines, the evaluation harness and the viewer drive it directly.
+Each decision does one batched MuJoCo rollout and one batched geometry pass over all its physics samples.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rllabel.envs.config import LabelEnvConfig
+from rllabel.envs.observations import SELF_DIM, build_observation
+from rllabel.envs.scene_bank import SceneBank
+from rllabel.geometry.camera import Camera, head_rotation
+from rllabel.geometry.crossings import crossing_counts
+from rllabel.geometry.occlusion import SceneState, covered_by_others, distinct_count, first_hits, project_state
+from rllabel.scene.sim import LabelPhysics, mocap_positions
+
+
+@dataclass
+class Observation:
+    """What each label sees at a decision."""
+
+    self_features: np.ndarray
+    """[B, M, frame_stack * 18] stacked self vectors, newest first."""
+    neighbours: np.ndarray
+    """[B, M, K, 13]"""
+    neighbour_mask: np.ndarray
+    """[B, M, K] bool"""
+    agent_mask: np.ndarray
+    """[B, M] bool: the policy controls this label now (present and within the curriculum's count)."""
+    present: np.ndarray
+    """[B, M] bool: the slot holds an object now."""
+
+
+@dataclass
+class Samples:
+    """Per-physics-step record of the last decision, the input of rewards and metrics."""
+
+    object_pos: np.ndarray
+    """[B, S, M, 2]"""
+    present: np.ndarray
+    """[B, S, M]"""
+    offsets: np.ndarray
+    """[B, S, M, 2] label offsets from the point above the object."""
+    rel_vel: np.ndarray
+    """[B, S, M, 2] label velocity relative to its object."""
+    label_pos: np.ndarray
+    """[B, S, M, 3] panel centres."""
+    first_hit: np.ndarray
+    """[B, S, M, R] first target of each occlusion ray (see geometry.occlusion)."""
+    crossings: np.ndarray
+    """[B, S, M] leader lines crossed."""
+
+
+@dataclass
+class StepResult:
+    reward_occlusion: np.ndarray
+    """[B, M] sum over the decision's physics steps of the occlusion term."""
+    reward_crossing: np.ndarray
+    reward_movement: np.ndarray
+    occlusions: np.ndarray
+    """[B, M] occlusion count (0, 1 or 2 per step) summed over the decision's physics steps."""
+    crossings: np.ndarray
+    """[B, M] crossings summed over the decision's physics steps."""
+    controlled: np.ndarray
+    """[B, M] agents that were controlled during the decision (their reward counts)."""
+    done: np.ndarray
+    """[B] the scene has ended (truncation: the episode is a fixed-length recording)."""
+
+    @property
+    def reward(self) -> np.ndarray:
+        return self.reward_occlusion + self.reward_crossing + self.reward_movement
+
+
+class LabelWorld:
+    """``num_envs`` scenes played in lockstep, each from its own recorded scene."""
+
+    def __init__(self, bank: SceneBank, kind: str, config: LabelEnvConfig, num_envs: int, seed: int = 0,
+                 nthread: int | None = None):
+        self.bank, self.config, self.kind = bank, config, kind
+        self.num_envs, self.num_slots = num_envs, bank.num_slots
+        self.physics = LabelPhysics(kind, self.num_slots, num_envs, config.layout, nthread=nthread)
+        self.rng = np.random.default_rng(seed)
+        b, m = num_envs, self.num_slots
+        self.scene_of = np.zeros(b, np.int64)
+        self.k = np.zeros(b, np.int64)
+        self.decision = np.zeros(b, np.int64)
+        self.camera = Camera.default(b)
+        self.rank = np.tile(np.arange(m), (b, 1))
+        self.history = np.zeros((b, m, config.observation.frame_stack, SELF_DIM))
+        self.obs: Observation | None = None
+        self.last: Samples | None = None
+        self._num_controlled = config.num_controlled
+
+    # --- configuration that changes during training ------------------------------------------------------
+    @property
+    def num_controlled(self) -> int | None:
+        return self._num_controlled
+
+    @num_controlled.setter
+    def num_controlled(self, value: int | None) -> None:
+        """Curriculum: the number of labels the policy controls per scene (None = all)."""
+        self._num_controlled = value
+
+    def seed(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    # --- helpers ---------------------------------------------------------------------------------------
+    def _at(self, env_ids, ks):
+        """Object positions, velocities, presence and occupant of ``env_ids`` at samples ``ks``."""
+        s = self.scene_of[env_ids]
+        bank = self.bank
+        idx = (s[:, None], ks) if np.ndim(ks) == 2 else (s, ks)
+        return bank.positions[idx], bank.velocities[idx], bank.present[idx], bank.occupant[idx]
+
+    def controlled_mask(self, present: np.ndarray) -> np.ndarray:
+        n = self._num_controlled
+        return present if n is None else present & (self.rank < n)
+
+    # --- episode control -------------------------------------------------------------------------------
+    def reset(self, env_ids=None, scene_ids=None, pool=None) -> Observation:
+        """Start new episodes in ``env_ids`` (all by default) on ``scene_ids`` or random scenes of ``pool``."""
+        env_ids = np.arange(self.num_envs) if env_ids is None else np.asarray(env_ids)
+        if env_ids.size == 0:
+            return self.obs
+        cfg = self.config
+        if scene_ids is None:
+            pool = np.arange(len(self.bank.scenes)) if pool is None else np.asarray(pool)
+            scene_ids = self.rng.choice(pool, size=env_ids.size)
+        self.scene_of[env_ids] = scene_ids
+        self.k[env_ids] = 0
+        self.decision[env_ids] = 0
+        yaw = self.rng.uniform(*cfg.yaw_range, size=env_ids.size) if cfg.yaw_range[0] != cfg.yaw_range[1] else np.full(env_ids.size, cfg.yaw_range[0])
+        pitch = self.rng.uniform(*cfg.pitch_range, size=env_ids.size) if cfg.pitch_range[0] != cfg.pitch_range[1] else np.full(env_ids.size, cfg.pitch_range[0])
+        self.camera.rot[env_ids] = head_rotation(yaw, pitch)
+        self.rank[env_ids] = np.argsort(self.rng.random((env_ids.size, self.num_slots)), axis=1).argsort(axis=1)
+        pos, vel, pres, _ = self._at(env_ids, self.k[env_ids])
+        self.physics.set_labels(env_ids)
+        self.physics.set_mocap(env_ids, pos, pres)
+        return self._observe(fresh=env_ids, advance=False)
+
+    def _observe(self, fresh=None, proj=None, advance: bool = True) -> Observation:
+        """Observation of all environments at their current sample.
+
+        ``advance`` pushes the new self vector into every environment's frame stack (a decision passed);
+        ``fresh`` env ids (after a reset) or [B, M] slots (an object appeared) restart their stack from it.
+        """
+        cfg = self.config
+        b = np.arange(self.num_envs)
+        pos, vel, pres, _ = self._at(b, self.k)
+        offsets, rel = self.physics.offsets, self.physics.velocities
+        lay = cfg.layout
+        label_pos = np.concatenate([pos + offsets, np.full(pos.shape[:-1] + (1,), lay.label_height)], -1)
+        state = SceneState(label_pos, pos, pres)
+        if proj is None:
+            proj = project_state(self.camera, state, lay)
+        vel3 = np.concatenate([vel, np.zeros(vel.shape[:-1] + (1,))], -1)
+        lvel3 = vel3 + np.concatenate([rel, np.zeros(rel.shape[:-1] + (1,))], -1)
+        oc = cfg.observation
+        self_feat, neigh, nmask = build_observation(
+            self.camera, proj, lvel3, vel3, pres, oc.num_neighbours, oc.depth_scale, oc.velocity_scale
+        )
+        if advance:
+            self.history[:, :, 1:] = self.history[:, :, :-1]
+            self.history[:, :, 0] = self_feat
+        if fresh is not None:
+            fresh = np.asarray(fresh)
+            if fresh.dtype == bool:  # [B, M] slots whose object just appeared
+                self.history[fresh] = self_feat[fresh][:, None, :]
+            else:  # env ids that were reset
+                self.history[fresh] = self_feat[fresh][:, :, None, :]
+        self.obs = Observation(
+            self.history.reshape(self.num_envs, self.num_slots, -1).copy(), neigh, nmask,
+            self.controlled_mask(pres), pres,
+        )
+        return self.obs
+
+    # --- one decision ----------------------------------------------------------------------------------
+    def step(self, actions: np.ndarray) -> StepResult:
+        """Apply one decision's actions [B, M, 2] in [-1, 1] and advance every scene by one decision."""
+        cfg, lay = self.config, self.config.layout
+        b_all = np.arange(self.num_envs)
+        nsub = cfg.physics_steps_per_decision
+        controlled = self.obs.agent_mask
+        a = np.clip(np.nan_to_num(np.asarray(actions, float), nan=0.0), -1.0, 1.0)
+        moved = (np.abs(a) >= cfg.no_move_threshold) & controlled[..., None]
+        delta_v = np.where(moved, a * cfg.move_unit, 0.0)
+        force = np.zeros((self.num_envs, nsub, self.num_slots, 2))
+        force[:, 0] = self.physics.impulse_force(delta_v)
+        ks = self.k[:, None] + np.arange(1, nsub + 1)[None]
+        pos, vel, pres, occ = self._at(b_all, ks)
+        mocap = mocap_positions(pos, pres)
+        q, v = self.physics.step(force, mocap)
+        # Labels of absent objects sit at their anchor (they restart there when an object appears).
+        q = np.where(pres[..., None], q, 0.0)
+        v = np.where(pres[..., None], v, 0.0)
+        samples = self.measure(pos, pres, q, v)
+        rw = cfg.reward
+        cover_any = samples.first_hit >= 0
+        n_occ = cover_any.any(-1).astype(np.int64)  # covers something behind it
+        n_occ += self._covered(samples.first_hit)  # is covered by a label in front
+        n_int = samples.crossings
+        r_occ = np.where(n_occ > 0, -rw.occlusion_penalty * n_occ, rw.occlusion_bonus) * pres
+        r_int = np.where(n_int > 0, -rw.crossing_penalty * n_int, rw.crossing_bonus) * pres
+        r_move = np.where(np.abs(a) >= cfg.no_move_threshold, -rw.movement_penalty, rw.movement_penalty).sum(-1)
+        ctrl = controlled.astype(float)
+        result = StepResult(
+            reward_occlusion=r_occ.sum(1) * ctrl, reward_crossing=r_int.sum(1) * ctrl, reward_movement=r_move * ctrl,
+            occlusions=(n_occ * pres).sum(1), crossings=(n_int * pres).sum(1), controlled=controlled,
+            done=np.zeros(self.num_envs, bool),
+        )
+        # Advance time; reset the labels of slots that emptied or received a new object.
+        prev_occ = self._at(b_all, self.k)[3]
+        self.k = ks[:, -1]
+        self.decision += 1
+        now_occ = occ[:, -1]
+        gone = now_occ < 0
+        new = (now_occ >= 0) & (now_occ != prev_occ)
+        if gone.any() or new.any():
+            reset_mask = gone | new
+            off, vv = self.physics.offsets.copy(), self.physics.velocities.copy()
+            off[reset_mask] = 0.0
+            vv[reset_mask] = 0.0
+            self.physics.set_labels(b_all, off, vv)
+        self.last = samples
+        result.done = self.decision >= self.bank.num_decisions[self.scene_of]
+        self._observe(fresh=new if new.any() else None)
+        return result
+
+    def _covered(self, first_hit: np.ndarray) -> np.ndarray:
+        b, s, m, r = first_hit.shape
+        return covered_by_others(first_hit.reshape(b * s, m, r), m).reshape(b, s, m).astype(np.int64)
+
+    def measure(self, object_pos, present, offsets, rel_vel) -> Samples:
+        """Geometry of a batch of physics samples [B, S, M, ...]: occlusion rays and leader crossings."""
+        lay = self.config.layout
+        b, s, m, _ = object_pos.shape
+        label_pos = np.concatenate([object_pos + offsets, np.full((b, s, m, 1), lay.label_height)], -1)
+        cam = self.camera.take(np.repeat(np.arange(b), s))
+        state = SceneState(label_pos.reshape(b * s, m, 3), object_pos.reshape(b * s, m, 2), present.reshape(b * s, m))
+        proj = project_state(cam, state, lay)
+        hits = first_hits(cam, state, lay, proj, grid=self.config.ray_grid)
+        cross = crossing_counts(proj.label_tan, proj.object_tan, state.present)
+        return Samples(
+            object_pos, present, offsets, rel_vel, label_pos, hits.reshape(b, s, m, -1), cross.reshape(b, s, m)
+        )

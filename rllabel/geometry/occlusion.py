@@ -1,0 +1,208 @@
+"""The 9-ray occlusion test, vectorised over [batch, labels].
+
+From a 3 x 3 grid of points on each label's panel, a ray leaves in the direction (point - camera): it is
+the line of sight through that point, continued behind the panel. The first label panel or object ray
+collider it hits is what the label hides there (CONTRACTS.md). Two facts make this cheap:
+
+* Panels are screen-aligned billboards (parallel to the image plane), so a line of sight hits panel j
+  exactly when its tangent-space coordinates (x/depth, y/depth) fall in j's tangent-space rectangle and
+  j is deeper; no 3D intersection is needed.
+* Every ray projects to a single screen point, so a 2D bounding-box overlap test prunes almost all
+  (label, target) pairs; the exact tests (rectangle test for panels, slab test for the axis-aligned
+  object colliders) then run only on the surviving candidates.
+
+Target ids in the returned ``first_hit`` arrays: 0..N-1 are labels, N..2N-1 are objects, -1 is nothing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rllabel.geometry.camera import Camera
+from rllabel.scene.layout import Layout
+
+DEFAULT_GRID = (-0.5, 0.0, 0.5)
+"""Ray grid as fractions of the panel's width and height: the corners, edge midpoints and centre."""
+
+
+@dataclass
+class SceneState:
+    """Where everything is at one sample time, batched: the input of every geometry function."""
+
+    label_pos: np.ndarray
+    """[B, N, 3] world position of each label panel's centre."""
+    object_pos: np.ndarray
+    """[B, N, 2] ground position of each object."""
+    present: np.ndarray
+    """[B, N] bool: object (and so its label) is in the scene."""
+
+
+@dataclass
+class Projected:
+    """Camera-space quantities computed once per sample and shared by occlusion, crossings and observations."""
+
+    label_cam: np.ndarray
+    """[B, N, 3] panel centres in camera coordinates (right, up, back)."""
+    label_depth: np.ndarray
+    """[B, N]"""
+    label_tan: np.ndarray
+    """[B, N, 2] tangent-space centre (x/depth, y/depth)."""
+    object_cam: np.ndarray
+    """[B, N, 3] object centres (at collider height) in camera coordinates."""
+    object_depth: np.ndarray
+    object_tan: np.ndarray
+
+
+def project_state(cam: Camera, state: SceneState, layout: Layout) -> Projected:
+    """Project labels and object centres once; all later geometry reuses the result."""
+    obj3 = np.concatenate([state.object_pos, np.full(state.object_pos.shape[:-1] + (1,), layout.collider_center_z)], -1)
+    both = cam.to_camera(np.concatenate([state.label_pos, obj3], axis=1))
+    depth = np.maximum(-both[..., 2], 1e-6)
+    tan = both[..., :2] / depth[..., None]
+    n = state.label_pos.shape[1]
+    return Projected(both[:, :n], depth[:, :n], tan[:, :n], both[:, n:], depth[:, n:], tan[:, n:])
+
+
+def _box_corners(state: SceneState, layout: Layout) -> tuple[np.ndarray, np.ndarray]:
+    """World min and max corners [B, N, 3] of each object's ray collider."""
+    half = np.array(layout.collider_box) / 2
+    centre = np.concatenate(
+        [state.object_pos, np.full(state.object_pos.shape[:-1] + (1,), layout.collider_center_z)], -1
+    )
+    return centre - half, centre + half
+
+
+def _box_tangent_bounds(proj: Projected, layout: Layout):
+    """Conservative tangent-space bounds [B, N, 2] (min, max) and max depth [B, N] of the ray colliders.
+
+    Uses the collider's bounding sphere around its centre: a few operations instead of projecting eight
+    corners, and only the broad phase depends on it (the exact slab test follows).
+    """
+    r = 0.5 * float(np.linalg.norm(layout.collider_box))
+    d = proj.object_depth
+    near = np.maximum(d - r, 1e-3)
+    # A sphere of radius r at depth d subtends at most r / (d - r) in tangent units around its centre's
+    # tangent position scaled for the depth change; pad by the centre's own tangent drift as well.
+    pad = (r + np.abs(proj.object_tan).max(-1) * r) / near
+    return proj.object_tan - pad[..., None], proj.object_tan + pad[..., None], d + r
+
+
+def first_hits(
+    cam: Camera,
+    state: SceneState,
+    layout: Layout,
+    proj: Projected | None = None,
+    grid: tuple[float, ...] = DEFAULT_GRID,
+    with_own: bool = False,
+):
+    """First target hit by each of each label's grid rays.
+
+    Returns ``first_hit`` [B, N, G*G] (own object never counted) and, when ``with_own`` is set, a second
+    array in which each label's own object is a target too (the authors' code as written).
+    """
+    proj = project_state(cam, state, layout) if proj is None else proj
+    b, n = state.present.shape
+    g = np.asarray(grid, float)
+    gx, gy = np.meshgrid(g * layout.panel_width, g * layout.panel_height, indexing="xy")
+    off = np.stack([gx.ravel(), gy.ravel()], -1)  # [R, 2] offsets in camera right/up
+    nr = off.shape[0]
+    hw, hh = layout.panel_width / 2, layout.panel_height / 2
+    present = state.present
+
+    # Broad phase in tangent space.
+    d_l = proj.label_depth
+    ray_lo = (proj.label_cam[..., :2] + off.min(0)) / d_l[..., None]
+    ray_hi = (proj.label_cam[..., :2] + off.max(0)) / d_l[..., None]
+    half = np.array([hw, hh])
+    pan_lo = (proj.label_cam[..., :2] - half) / d_l[..., None]
+    pan_hi = (proj.label_cam[..., :2] + half) / d_l[..., None]
+    lo, hi = _box_corners(state, layout)
+    box_lo, box_hi, box_dmax = _box_tangent_bounds(proj, layout)
+
+    def overlap(tlo, thi):
+        return (
+            (ray_lo[:, :, None, 0] <= thi[:, None, :, 0]) & (tlo[:, None, :, 0] <= ray_hi[:, :, None, 0])
+            & (ray_lo[:, :, None, 1] <= thi[:, None, :, 1]) & (tlo[:, None, :, 1] <= ray_hi[:, :, None, 1])
+        )
+
+    both = present[:, :, None] & present[:, None, :]
+    eye = np.eye(n, dtype=bool)[None]
+    cand_lab = overlap(pan_lo, pan_hi) & both & ~eye & (d_l[:, None, :] > d_l[:, :, None])
+    cand_obj = overlap(box_lo, box_hi) & both & (box_dmax[:, None, :] > d_l[:, :, None])
+    if not with_own:
+        cand_obj &= ~eye
+
+    ids, params, flat = [], [], []
+    # Panels: a ray hits panel j iff its tangent point lies in j's tangent rectangle (j deeper).
+    bb, ii, jj = np.nonzero(cand_lab)
+    if bb.size:
+        pts = (proj.label_cam[bb, ii, None, :2] + off[None]) / d_l[bb, ii, None, None]  # [K, R, 2]
+        inside = (
+            (pts >= pan_lo[bb, jj][:, None, :]) & (pts <= pan_hi[bb, jj][:, None, :])
+        ).all(-1)
+        s = np.broadcast_to((d_l[bb, jj] / d_l[bb, ii] - 1.0)[:, None], inside.shape)
+        kk, rr = np.nonzero(inside)
+        ids.append(jj[kk]); params.append(s[kk, rr]); flat.append((bb[kk] * n + ii[kk]) * nr + rr)
+    # Object colliders: slab test of the ray from the panel point along (point - camera).
+    bb, ii, jj = np.nonzero(cand_obj)
+    if bb.size:
+        rot = cam.rot[bb]  # [K, 3, 3]
+        centre = state.label_pos[bb, ii]  # [K, 3]
+        origin = centre[:, None, :] + off[None, :, 0, None] * rot[:, None, :, 0] + off[None, :, 1, None] * rot[:, None, :, 1]
+        direc = origin - cam.pos[bb][:, None, :]
+        direc = np.where(np.abs(direc) < 1e-12, 1e-12, direc)
+        inv = 1.0 / direc
+        t1 = (lo[bb, jj][:, None, :] - origin) * inv
+        t2 = (hi[bb, jj][:, None, :] - origin) * inv
+        near, far = np.minimum(t1, t2), np.maximum(t1, t2)
+        # Component-wise max/min: numpy reductions over a length-3 axis are several times slower.
+        tmin = np.maximum(np.maximum(near[..., 0], near[..., 1]), near[..., 2])
+        tmax = np.minimum(np.minimum(far[..., 0], far[..., 1]), far[..., 2])
+        hit = tmax >= np.maximum(tmin, 0.0)
+        kk, rr = np.nonzero(hit)
+        ids.append(n + jj[kk]); params.append(np.maximum(tmin[kk, rr], 0.0)); flat.append((bb[kk] * n + ii[kk]) * nr + rr)
+
+    size = b * n * nr
+    if not ids:
+        empty = np.full((b, n, nr), -1, np.int64)
+        return (empty, empty.copy()) if with_own else empty
+    ids, params, flat = np.concatenate(ids), np.concatenate(params), np.concatenate(flat)
+
+    def resolve(keep):
+        out = np.full(size, -1, np.int64)
+        f, p, t = flat[keep], params[keep], ids[keep]
+        order = np.lexsort((p, f))
+        f, t = f[order], t[order]
+        first = np.ones(f.size, bool)
+        first[1:] = f[1:] != f[:-1]
+        out[f[first]] = t[first]
+        return out.reshape(b, n, nr)
+
+    src = (flat // nr) % n
+    not_own = ids != (n + src)
+    hits = resolve(not_own)
+    if with_own:
+        return hits, resolve(np.ones_like(not_own))
+    return hits
+
+
+def distinct_count(first_hit: np.ndarray, lo: int = 0, hi: int | None = None) -> np.ndarray:
+    """Number of distinct target ids in [lo, hi) hit by each label's rays: [B, N] int."""
+    hi = np.iinfo(np.int64).max if hi is None else hi
+    h = np.where((first_hit >= lo) & (first_hit < hi), first_hit, -1)
+    s = np.sort(h, axis=-1)
+    new = np.ones_like(s, bool)
+    new[..., 1:] = s[..., 1:] != s[..., :-1]
+    return (new & (s >= 0)).sum(-1)
+
+
+def covered_by_others(first_hit: np.ndarray, num_labels: int) -> np.ndarray:
+    """[B, N] bool: some other label's ray hits this label first (it is behind another label)."""
+    b = first_hit.shape[0]
+    hit_label = (first_hit >= 0) & (first_hit < num_labels)
+    flat = np.nonzero(hit_label.reshape(b, -1))
+    out = np.zeros(b * num_labels, bool)
+    out[flat[0] * num_labels + first_hit.reshape(b, -1)[flat]] = True
+    return out.reshape(b, num_labels)

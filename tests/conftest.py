@@ -1,0 +1,40 @@
+"""Shared fixtures: small hand-made scenes that every test can afford, independent of the real data."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+import pytest
+
+from rllabel.data.trajectories import Trajectories
+
+
+def line_scene(num_objects: int = 4, frames: int = 76, spacing: float = 1.0, speed: float = 1.0, seed: int = 0):
+    """Objects side by side along x, walking along +y: labels overlap on screen when spacing < panel width."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(frames) * 0.04
+    pos = np.zeros((frames, num_objects, 2))
+    pos[:, :, 0] = (np.arange(num_objects) - (num_objects - 1) / 2) * spacing
+    pos[:, :, 1] = speed * t[:, None] + rng.normal(0, 0.01, num_objects)[None]
+    return Trajectories(pos, np.ones((frames, num_objects), bool), 0.04, tuple(f"o{i}" for i in range(num_objects)))
+
+
+def enter_leave_scene(frames: int = 101):
+    """Three objects: one always present, one entering at frame 30, one leaving at frame 60."""
+    pos = np.zeros((frames, 3, 2))
+    pos[:, 0] = [0.0, 0.0]
+    pos[:, 1] = [0.5, 0.0]
+    pos[:, 2] = [-0.5, 0.3]
+    present = np.ones((frames, 3), bool)
+    present[:30, 1] = False
+    present[60:, 2] = False
+    pos[~present] = 0.0
+    return Trajectories(pos, present, 0.04, ("a", "b", "c"))
+
+
+@pytest.fixture
+def small_scenes():
+    return [line_scene(4, seed=s) for s in range(3)]

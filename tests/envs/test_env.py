@@ -1,0 +1,153 @@
+"""The TorchRL environment: specs, determinism, rewards, padding and changing object counts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from torchrl.envs.utils import check_env_specs
+
+from rllabel.envs.config import env_config
+from rllabel.envs.label_env import REWARD_TERMS, LabelPlacementEnv
+from rllabel.errors import RLLabelError
+from tests.conftest import enter_leave_scene, line_scene
+
+
+def _env(scenes, num_envs=3, seed=0, **cfg):
+    return LabelPlacementEnv(scenes, "court", env_config("nba", **cfg), num_envs=num_envs, seed=seed)
+
+
+def _random_rollout(env, steps, seed):
+    gen = torch.Generator().manual_seed(seed)
+    shape = env.action_spec["agents", "action"].shape
+
+    def policy(td):
+        td.set(("agents", "action"), torch.rand(shape, generator=gen) * 2 - 1)
+        return td
+
+    env.set_seed(seed)
+    return env.rollout(steps, policy=policy, break_when_any_done=False)
+
+
+def test_check_env_specs(small_scenes):
+    check_env_specs(_env(small_scenes))
+
+
+def test_same_seed_same_rollout(small_scenes):
+    a = _random_rollout(_env(small_scenes), 12, seed=3)
+    b = _random_rollout(_env(small_scenes), 12, seed=3)
+    assert (a == b).all()
+    c = _random_rollout(_env(small_scenes), 12, seed=4)
+    assert not torch.equal(a["next", "agents", "reward"], c["next", "agents", "reward"])
+
+
+def test_reward_is_sum_of_terms(small_scenes):
+    td = _random_rollout(_env(small_scenes), 10, seed=1)
+    terms = sum(td["next", "agents", "reward_terms", t] for t in REWARD_TERMS)
+    torch.testing.assert_close(td["next", "agents", "reward"], terms)
+    # Overlapping labels (objects 1 m apart, panels 0.9 m wide) must produce occlusion penalties.
+    assert (td["next", "agents", "reward_terms", "occlusion"] < 0).any()
+
+
+def test_reward_terms_follow_config_values():
+    # Objects far apart: no occlusion or crossing, so each physics step gives the bonus.
+    far = line_scene(2, spacing=6.0)
+    env = _env([far], num_envs=1)
+    td = env.reset()
+    td.set(("agents", "action"), torch.zeros(1, 2, 2))
+    out = env.step(td)["next", "agents"]
+    torch.testing.assert_close(out["reward_terms", "occlusion"], torch.full((1, 2, 1), 5 * 0.01))
+    torch.testing.assert_close(out["reward_terms", "crossing"], torch.full((1, 2, 1), 5 * 0.01))
+    torch.testing.assert_close(out["reward_terms", "movement"], torch.full((1, 2, 1), 2 * 0.001))
+    td = env.reset()
+    td.set(("agents", "action"), torch.full((1, 2, 2), 0.5))
+    out = env.step(td)["next", "agents"]
+    torch.testing.assert_close(out["reward_terms", "movement"], torch.full((1, 2, 1), -2 * 0.001))
+
+
+def test_padded_agents_get_zero_reward_and_never_move():
+    scenes = [line_scene(2, seed=0), line_scene(5, seed=1)]
+    env = LabelPlacementEnv(scenes, "court", env_config("nba"), num_envs=2, seed=0)
+    assert env.num_slots == 5
+    env.world.reset(scene_ids=np.array([0, 1]))
+    for _ in range(8):
+        env.world.step(np.ones((2, 5, 2)))
+        assert np.all(env.world.physics.offsets[0, 2:] == 0.0)
+        assert np.all(env.world.last.offsets[0, :, 2:] == 0.0)
+    td = env.reset()
+    env.world.reset(scene_ids=np.array([0, 1]))  # env 0 plays the 2-object scene
+    td.set(("agents", "action"), torch.ones(2, 5, 2))
+    out = env.step(td)["next"]
+    mask = out["agents", "mask"]
+    reward = out["agents", "reward"][..., 0]
+    assert not mask[0, 2:].any() and mask[1].all()
+    assert torch.all(reward[0, 2:] == 0)
+    assert torch.all(out["agents", "observation", "own"][0, 2:] == 0)
+    assert not out["agents", "observation", "neighbour_mask"][0, 2:].any()
+
+
+def test_objects_appearing_and_vanishing():
+    env = LabelPlacementEnv([enter_leave_scene()], "court", env_config("nba"), num_envs=1, seed=0)
+    world = env.world
+    world.reset(scene_ids=np.array([0]))
+    slots_present = []
+    for d in range(int(world.bank.num_decisions[0])):
+        slots_present.append(world.obs.present[0].copy())
+        res = world.step(np.ones((1, world.num_slots, 2)))
+        # Absent slots: no reward, no label movement.
+        absent = ~world.last.present[0]
+        assert np.all(world.last.offsets[0][absent] == 0.0)
+        assert np.all(res.reward[0][~res.controlled[0]] == 0.0)
+    counts = [int(p.sum()) for p in slots_present]
+    assert counts[0] == 2 and max(counts) == 3 and counts[-1] == 2
+    # A label whose object appears starts at its anchor, with a fresh frame stack.
+    assert world.bank.present[0, :, :].sum(-1).max() == 3
+
+
+def test_curriculum_limits_controlled_labels(small_scenes):
+    env = _env(small_scenes, num_controlled=2)
+    td = env.reset()
+    assert int(td["agents", "mask"].sum(-1).max()) == 2
+    env.world.num_controlled = None
+    td = env.reset()
+    assert int(td["agents", "mask"].sum(-1).min()) == 4
+
+
+def test_viewpoint_randomisation_changes_observation(small_scenes):
+    fixed = _env(small_scenes, num_envs=2).reset()
+    turned = _env(small_scenes, num_envs=2, yaw_range=(-30.0, 30.0), pitch_range=(30.0, 60.0)).reset()
+    assert not torch.allclose(fixed["agents", "observation", "own"], turned["agents", "observation", "own"])
+
+
+def test_no_scenes_is_a_clear_error():
+    with pytest.raises(RLLabelError, match="no scenes"):
+        LabelPlacementEnv([], "court", env_config("nba"), num_envs=1)
+
+
+def test_uncontrolled_labels_stay_above_their_objects(small_scenes):
+    env = _env(small_scenes, num_envs=1, num_controlled=1)
+    env.world.reset(scene_ids=np.array([0]))
+    ctrl = env.world.obs.agent_mask[0].copy()
+    for _ in range(5):
+        env.world.step(np.ones((1, 4, 2)))
+    assert np.all(env.world.physics.offsets[0][~ctrl] == 0.0)
+    assert np.all(env.world.physics.offsets[0][ctrl] > 0.0)
+
+
+def test_observation_features_of_a_simple_scene():
+    env = _env([line_scene(2, spacing=2.0)], num_envs=1)
+    td = env.reset()
+    own = td["agents", "observation", "own"][0]
+    neigh = td["agents", "observation", "neighbours"][0]
+    nmask = td["agents", "observation", "neighbour_mask"][0]
+    # Two objects: each label sees the other label and the other object (never its own object).
+    assert nmask.sum(-1).tolist() == [2, 2]
+    assert sorted(neigh[0, :2, 0].tolist()) == [0.0, 1.0]  # one label (0), one object (1)
+    # Frame stack at reset: three identical copies of the 18-value self vector.
+    torch.testing.assert_close(own[:, :18], own[:, 18:36])
+    # Own object is below its label on screen: relative v < 0, and the panel normal faces the camera.
+    assert torch.all(own[:, 10] < 0)
+    torch.testing.assert_close(own[:, 6:9], torch.tensor([[0.0, 0.0, 1.0]] * 2))
+    # The other label is to the right of label 0 (u increases).
+    lab = neigh[0, neigh[0, :, 0] == 0][0]
+    assert lab[1] > 0
