@@ -37,6 +37,25 @@ class Observation:
 
 
 @dataclass
+class SceneView:
+    """The current state of every scene, for policies that reason about geometry (the force baselines)."""
+
+    camera: Camera
+    object_pos: np.ndarray
+    """[B, M, 2] ground positions."""
+    object_vel: np.ndarray
+    """[B, M, 2] object velocities from the data (m/s)."""
+    present: np.ndarray
+    """[B, M] bool."""
+    offsets: np.ndarray
+    """[B, M, 2] label offsets from the point above each object."""
+    rel_vel: np.ndarray
+    """[B, M, 2] label velocities relative to their objects."""
+    controlled: np.ndarray
+    """[B, M] bool: labels the policy may move."""
+
+
+@dataclass
 class Samples:
     """Per-physics-step record of the last decision, the input of rewards and metrics."""
 
@@ -230,6 +249,52 @@ class LabelWorld:
         result.done = self.decision >= self.bank.num_decisions[self.scene_of]
         self._observe(fresh=new if new.any() else None)
         return result
+
+    def view(self, world_frame: bool = False) -> SceneView:
+        """The current state of every scene (a cheap snapshot: arrays are copies).
+
+        With ``world_frame``, objects are shown where they will be at the next physics step while labels
+        stay where they are in the world (offsets re-expressed relative to the moved objects): the order
+        of a Unity frame, in which players move first and a per-frame label script then reacts.
+        """
+        b = np.arange(self.num_envs)
+        pos, vel, pres, _ = self._at(b, self.k)
+        offsets = self.physics.offsets.copy()
+        if world_frame:
+            nxt, vel, pres_next, _ = self._at(b, np.minimum(self.k + 1, self.bank.positions.shape[1] - 1))
+            offsets = np.where((pres & pres_next)[..., None], pos + offsets - nxt, 0.0)
+            pos, pres = nxt, pres_next
+        return SceneView(self.camera, pos, vel, pres, offsets, self.physics.velocities.copy(),
+                         self.controlled_mask(pres))
+
+    def step_offsets(self, targets: np.ndarray, square_half: float) -> np.ndarray:
+        """Advance one physics step with labels placed kinematically at ``targets`` [B, M, 2].
+
+        For policies that, like the authors' Force baseline, act every physics frame by writing label
+        positions: the offsets are written into the slider joints (clamped to ``square_half``) with zero
+        velocity, MuJoCo steps once, and the step is measured like any other. Observations are not
+        recomputed (such policies do not read them); rewards are not given. Returns ``done`` [B].
+        """
+        b_all = np.arange(self.num_envs)
+        prev = self.physics.offsets.copy()
+        ks = self.k[:, None] + 1
+        pos, _, pres, occ = self._at(b_all, ks)
+        controlled = self.controlled_mask(self._at(b_all, self.k)[2])
+        tgt = np.where(controlled[..., None], np.clip(targets, -square_half, square_half), 0.0)
+        self.physics.set_labels(b_all, tgt, np.zeros_like(tgt))
+        q, v = self.physics.step(np.zeros((self.num_envs, 1, self.num_slots, 2)), mocap_positions(pos, pres), square_half)
+        q = np.where(pres[..., None], q, 0.0)
+        v = ((q[:, 0] - prev) / self.config.layout.physics_dt)[:, None]
+        self.last = self.measure(pos, pres, q, v)
+        self.k = ks[:, 0]
+        gone = occ[:, 0] < 0
+        if gone.any():
+            off = self.physics.offsets.copy()
+            off[gone] = 0.0
+            self.physics.set_labels(b_all, off, np.zeros_like(off))
+        steps = self.config.physics_steps_per_decision
+        self.decision = self.k // steps
+        return self.k >= self.bank.num_decisions[self.scene_of] * steps
 
     def _covered(self, first_hit: np.ndarray) -> np.ndarray:
         b, s, m, r = first_hit.shape

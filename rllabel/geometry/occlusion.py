@@ -2,14 +2,14 @@
 
 From a 3 x 3 grid of points on each label's panel, a ray leaves in the direction (point - camera): it is
 the line of sight through that point, continued behind the panel. The first label panel or object ray
-collider it hits is what the label hides there (CONTRACTS.md). Two facts make this cheap:
+collider it hits is what the label hides there (CONTRACTS.md).
 
-* Panels are screen-aligned billboards (parallel to the image plane), so a line of sight hits panel j
-  exactly when its tangent-space coordinates (x/depth, y/depth) fall in j's tangent-space rectangle and
-  j is deeper; no 3D intersection is needed.
-* Every ray projects to a single screen point, so a 2D bounding-box overlap test prunes almost all
-  (label, target) pairs; the exact tests (rectangle test for panels, slab test for the axis-aligned
-  object colliders) then run only on the surviving candidates.
+Panels face the camera: by default each one turns towards the camera's position (Unity's ``LookAt``, as
+in the authors' metric code: its normal points at the camera, its right edge stays horizontal); the
+``screen`` option makes them parallel to the image plane instead. Every ray projects to a single screen
+point, so a 2D bounding-box overlap test in tangent space (x/depth, y/depth) prunes almost all (label,
+target) pairs; the exact tests (ray-rectangle for panels, slab test for the axis-aligned object
+colliders) then run only on the surviving candidates.
 
 Target ids in the returned ``first_hit`` arrays: 0..N-1 are labels, N..2N-1 are objects, -1 is nothing.
 """
@@ -37,6 +37,23 @@ class SceneState:
     """[B, N, 2] ground position of each object."""
     present: np.ndarray
     """[B, N] bool: object (and so its label) is in the scene."""
+
+
+def panel_frames(cam: Camera, label_pos: np.ndarray, facing: str = "camera"):
+    """World axes (right, up, normal) [B, N, 3] of every panel.
+
+    ``camera``: the normal points from the panel to the camera and the right axis is horizontal (Unity's
+    ``LookAt`` with world up). ``screen``: the camera's own right, up and back axes.
+    """
+    if facing == "screen":
+        shape = label_pos.shape
+        return tuple(np.broadcast_to(cam.rot[:, None, :, k], shape) for k in range(3))
+    normal = cam.pos[:, None, :] - label_pos
+    normal = normal / np.linalg.norm(normal, axis=-1, keepdims=True)
+    right = np.stack([-normal[..., 1], normal[..., 0], np.zeros_like(normal[..., 0])], -1)  # z x normal
+    right = right / np.maximum(np.linalg.norm(right, axis=-1, keepdims=True), 1e-12)
+    up = np.cross(normal, right)
+    return right, up, normal
 
 
 @dataclass
@@ -106,18 +123,19 @@ def first_hits(
     b, n = state.present.shape
     g = np.asarray(grid, float)
     gx, gy = np.meshgrid(g * layout.panel_width, g * layout.panel_height, indexing="xy")
-    off = np.stack([gx.ravel(), gy.ravel()], -1)  # [R, 2] offsets in camera right/up
+    off = np.stack([gx.ravel(), gy.ravel()], -1)  # [R, 2] offsets along the panel's right/up
     nr = off.shape[0]
     hw, hh = layout.panel_width / 2, layout.panel_height / 2
     present = state.present
+    right, up, normal = panel_frames(cam, state.label_pos, layout.panel_facing)
 
-    # Broad phase in tangent space.
+    # Broad phase in tangent space: each panel (and so its rays) lies within its bounding sphere.
     d_l = proj.label_depth
-    ray_lo = (proj.label_cam[..., :2] + off.min(0)) / d_l[..., None]
-    ray_hi = (proj.label_cam[..., :2] + off.max(0)) / d_l[..., None]
-    half = np.array([hw, hh])
-    pan_lo = (proj.label_cam[..., :2] - half) / d_l[..., None]
-    pan_hi = (proj.label_cam[..., :2] + half) / d_l[..., None]
+    rho = float(np.hypot(hw, hh))
+    near = np.maximum(d_l - rho, 1e-3)
+    pad = ((rho + np.abs(proj.label_tan).max(-1) * rho) / near)[..., None]
+    pan_lo, pan_hi = proj.label_tan - pad, proj.label_tan + pad
+    ray_lo, ray_hi = pan_lo, pan_hi
     lo, hi = _box_corners(state, layout)
     box_lo, box_hi, box_dmax = _box_tangent_bounds(proj, layout)
 
@@ -129,40 +147,55 @@ def first_hits(
 
     both = present[:, :, None] & present[:, None, :]
     eye = np.eye(n, dtype=bool)[None]
-    cand_lab = overlap(pan_lo, pan_hi) & both & ~eye & (d_l[:, None, :] > d_l[:, :, None])
-    cand_obj = overlap(box_lo, box_hi) & both & (box_dmax[:, None, :] > d_l[:, :, None])
+    cand_lab = overlap(pan_lo, pan_hi) & both & ~eye & (d_l[:, None, :] + rho > d_l[:, :, None] - rho)
+    cand_obj = overlap(box_lo, box_hi) & both & (box_dmax[:, None, :] > d_l[:, :, None] - rho)
     if not with_own:
         cand_obj &= ~eye
 
+    # Everything below works with rays written from the camera: a ray of label i through grid offset
+    # (ox, oy) is cam + s * D with D = (c_i - cam) + ox * right_i + oy * up_i, and its origin at s = 1.
+    # Dot products of D with any axis e are then e.(c_i - cam) + ox * e.right_i + oy * e.up_i: three
+    # scalars per (pair, axis) combined with the R offsets, instead of [K, R, 3] arrays.
+    rel_c = state.label_pos - cam.pos[:, None, :]  # [B, N, 3]
+    ox, oy = off[:, 0], off[:, 1]
+
+    def along(bb, ii, axis):
+        """D . axis for every ray of (bb, ii): [K, R]; ``axis`` is [K, 3]."""
+        p0 = (rel_c[bb, ii] * axis).sum(-1)
+        px = (right[bb, ii] * axis).sum(-1)
+        py = (up[bb, ii] * axis).sum(-1)
+        return p0[:, None] + px[:, None] * ox + py[:, None] * oy
+
     ids, params, flat = [], [], []
-    # Panels: a ray hits panel j iff its tangent point lies in j's tangent rectangle (j deeper).
+    # Panels: intersect the line of sight with panel j's plane beyond the ray's origin, then test the rectangle.
     bb, ii, jj = np.nonzero(cand_lab)
     if bb.size:
-        pts = (proj.label_cam[bb, ii, None, :2] + off[None]) / d_l[bb, ii, None, None]  # [K, R, 2]
-        inside = (
-            (pts >= pan_lo[bb, jj][:, None, :]) & (pts <= pan_hi[bb, jj][:, None, :])
-        ).all(-1)
-        s = np.broadcast_to((d_l[bb, jj] / d_l[bb, ii] - 1.0)[:, None], inside.shape)
+        nj, rj, uj, cj = normal[bb, jj], right[bb, jj], up[bb, jj], rel_c[bb, jj]
+        dn = along(bb, ii, nj)
+        s_hit = (cj * nj).sum(-1)[:, None] / np.where(np.abs(dn) < 1e-12, 1e-12, dn)
+        lx = s_hit * along(bb, ii, rj) - (cj * rj).sum(-1)[:, None]
+        ly = s_hit * along(bb, ii, uj) - (cj * uj).sum(-1)[:, None]
+        inside = (s_hit > 1.0 + 1e-9) & (np.abs(lx) <= hw) & (np.abs(ly) <= hh)
         kk, rr = np.nonzero(inside)
-        ids.append(jj[kk]); params.append(s[kk, rr]); flat.append((bb[kk] * n + ii[kk]) * nr + rr)
-    # Object colliders: slab test of the ray from the panel point along (point - camera).
+        ids.append(jj[kk]); params.append(s_hit[kk, rr] - 1.0); flat.append((bb[kk] * n + ii[kk]) * nr + rr)
+    # Object colliders: slab test of the ray beyond its origin (s >= 1) against the axis-aligned box.
     bb, ii, jj = np.nonzero(cand_obj)
     if bb.size:
-        rot = cam.rot[bb]  # [K, 3, 3]
-        centre = state.label_pos[bb, ii]  # [K, 3]
-        origin = centre[:, None, :] + off[None, :, 0, None] * rot[:, None, :, 0] + off[None, :, 1, None] * rot[:, None, :, 1]
-        direc = origin - cam.pos[bb][:, None, :]
-        direc = np.where(np.abs(direc) < 1e-12, 1e-12, direc)
-        inv = 1.0 / direc
-        t1 = (lo[bb, jj][:, None, :] - origin) * inv
-        t2 = (hi[bb, jj][:, None, :] - origin) * inv
-        near, far = np.minimum(t1, t2), np.maximum(t1, t2)
-        # Component-wise max/min: numpy reductions over a length-3 axis are several times slower.
-        tmin = np.maximum(np.maximum(near[..., 0], near[..., 1]), near[..., 2])
-        tmax = np.minimum(np.minimum(far[..., 0], far[..., 1]), far[..., 2])
-        hit = tmax >= np.maximum(tmin, 0.0)
+        enter = np.full((bb.size, nr), -np.inf)
+        leave = np.full((bb.size, nr), np.inf)
+        eye3 = np.eye(3)
+        for ax in range(3):
+            d = along(bb, ii, np.broadcast_to(eye3[ax], (bb.size, 3)))
+            d = np.where(np.abs(d) < 1e-12, 1e-12, d)
+            c = cam.pos[bb, ax][:, None]
+            s1 = (lo[bb, jj, ax][:, None] - c) / d
+            s2 = (hi[bb, jj, ax][:, None] - c) / d
+            enter = np.maximum(enter, np.minimum(s1, s2))
+            leave = np.minimum(leave, np.maximum(s1, s2))
+        hit = (leave >= np.maximum(enter, 1.0))
         kk, rr = np.nonzero(hit)
-        ids.append(n + jj[kk]); params.append(np.maximum(tmin[kk, rr], 0.0)); flat.append((bb[kk] * n + ii[kk]) * nr + rr)
+        ids.append(n + jj[kk]); params.append(np.maximum(enter[kk, rr], 1.0) - 1.0)
+        flat.append((bb[kk] * n + ii[kk]) * nr + rr)
 
     size = b * n * nr
     if not ids:

@@ -144,3 +144,22 @@ def build_scene(kind: str, num_objects: int, layout: Layout = Layout(), teams: t
     """Compiled ``(MjModel, SceneIndex)`` for ``num_objects`` objects; cached because compiling costs ~10 ms/object."""
     model = build_spec(kind, num_objects, layout, teams).compile()
     return model, index_model(model, num_objects)
+
+
+def face_panels(data: mujoco.MjData, index: SceneIndex, cam_pos: np.ndarray, facing: str = "camera",
+                cam_rot: np.ndarray | None = None) -> None:
+    """Turn every panel geom towards the camera in ``data`` (after ``mj_kinematics``/``mj_forward``).
+
+    Panels in the compiled model face the default camera as a screen-aligned billboard. The metric
+    geometry turns each panel towards the camera position (``Layout.panel_facing``); this writes the same
+    orientation into ``data.geom_xmat`` so that MuJoCo's ray casting and renderer see exactly the panels
+    the numpy geometry measures. The physics never reads these (panels are massless, contact-free).
+    """
+    from rllabel.geometry.camera import Camera, head_rotation
+    from rllabel.geometry.occlusion import panel_frames
+
+    rot = head_rotation(0.0, 45.0) if cam_rot is None else cam_rot
+    cam = Camera(np.asarray(cam_pos, float)[None], np.asarray(rot, float)[None])
+    right, up, normal = panel_frames(cam, data.geom_xpos[index.panels][None], facing)
+    mats = np.stack([right[0], -normal[0], up[0]], axis=-1)  # columns: geom x (width), y (thin), z (height)
+    data.geom_xmat[index.panels] = mats.reshape(-1, 9)

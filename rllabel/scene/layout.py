@@ -36,3 +36,6 @@ class Layout:
     """Cap on each component of the label's relative velocity (m/s)."""
     physics_dt: float = 0.02
     """MuJoCo time step (s)."""
+    panel_facing: str = "camera"
+    """How panels face the viewer: 'camera' turns each towards the camera position (Unity's LookAt, as the
+    authors' metric code does); 'screen' keeps them all parallel to the image plane."""

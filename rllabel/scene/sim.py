@@ -98,12 +98,14 @@ class LabelPhysics:
         target = np.clip(v + delta_v, -lay.speed_cap, lay.speed_cap)
         return (target - v) * lay.label_mass / lay.physics_dt
 
-    def step(self, force: np.ndarray, mocap: np.ndarray):
+    def step(self, force: np.ndarray, mocap: np.ndarray, square_half: float | None = None):
         """Advance every scene by ``mocap.shape[1]`` physics steps.
 
         Args:
             force: [B, S, N, 2] motor force per physics step (zeros except the decision's first step).
             mocap: [B, S, N, 3] player positions during each physics step.
+            square_half: the square to clamp to, if not the layout's (the published Force baseline
+                uses its own 2.6 m square).
 
         Returns:
             offsets [B, S, N, 2] and relative velocities [B, S, N, 2] after each physics step, clamped
@@ -117,7 +119,7 @@ class LabelPhysics:
         )
         q = states[..., self._qpos_slice].reshape(b, s, n, 2)
         v = states[..., self._qvel_slice].reshape(b, s, n, 2)
-        half = self.layout.square_half
+        half = self.layout.square_half if square_half is None else square_half
         at_edge = ((q >= half) & (v > 0)) | ((q <= -half) & (v < 0))
         q = np.clip(q, -half, half)
         v = np.where(at_edge, 0.0, v)
