@@ -5,7 +5,10 @@
      rllabel.scene.build for the number of objects a batch needs. -->
 <mujoco model="rllabel_court">
   <include file="common/visual.xml"/>
-  <option timestep="0.02" gravity="0 0 0" integrator="Euler"/>
+  <option timestep="0.02" gravity="0 0 0" integrator="Euler">
+    <!-- Nothing collides and the label square is enforced by rllabel.scene.sim: skip both phases. -->
+    <flag contact="disable" constraint="disable"/>
+  </option>
   <asset>
     <texture name="court_tex" type="2d" builtin="checker" rgb1="0.80 0.62 0.40" rgb2="0.76 0.58 0.37" width="512" height="512"/>
     <material name="court" texture="court_tex" texrepeat="14 8"/>

@@ -33,7 +33,8 @@ def ray_points(cam: Camera, cam_xyz: np.ndarray, depth: np.ndarray, depth_scale:
 
 
 def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, object_vel: np.ndarray,
-                      present: np.ndarray, num_neighbours: int, depth_scale: float, velocity_scale: float):
+                      present: np.ndarray, num_neighbours: int, depth_scale: float, velocity_scale: float,
+                      panel_facing: str = "camera"):
     """Self features [B, N, 18], neighbour features [B, N, K, 13] and neighbour mask [B, N, K].
 
     Args:
@@ -46,7 +47,10 @@ def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, objec
     p_o = ray_points(cam, proj.object_cam, proj.object_depth, depth_scale)
     v_l = np.matmul(label_vel, rot) / velocity_scale
     v_o = np.matmul(object_vel, rot) / velocity_scale
-    n_l = np.broadcast_to(np.array([0.0, 0.0, 1.0]), (b, n, 3))  # screen-aligned panels face the camera
+    if panel_facing == "screen":
+        n_l = np.broadcast_to(np.array([0.0, 0.0, 1.0]), (b, n, 3))  # parallel to the image plane
+    else:  # the panel normal points at the camera: in camera coordinates, towards the origin
+        n_l = -proj.label_cam / np.linalg.norm(proj.label_cam, axis=-1, keepdims=True)
     speed = np.linalg.norm(object_vel[..., :2], axis=-1, keepdims=True)
     heading = np.where(speed > HEADING_MIN_SPEED, object_vel / np.maximum(speed, 1e-9), 0.0)
     n_o = np.matmul(heading, rot)
@@ -66,9 +70,8 @@ def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, objec
     dist = np.where(valid, dist, np.inf)
     k = num_neighbours
     m = 2 * n
-    if m > k:
-        part = np.argpartition(dist, k - 1, axis=-1)[..., :k]
-        order = np.take_along_axis(part, np.argsort(np.take_along_axis(dist, part, -1), -1), -1)
+    if m > k:  # the K nearest in no particular order: the encoder is permutation invariant
+        order = np.argpartition(dist, k - 1, axis=-1)[..., :k]
     else:
         order = np.argsort(dist, axis=-1)
     kk = order.shape[-1]
@@ -83,8 +86,7 @@ def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, objec
     gathered = cand[np.arange(b)[:, None, None], order]  # [B, N, K, 13]
     rel = np.concatenate([np.zeros((b, n, 1)), p_l, v_l, zeros3, p_l], -1)[:, :, None, :]
     neigh = gathered - rel
-    is_obj = gathered[..., :1] > 0.5
-    neigh[..., 10:13] = np.where(is_obj, 0.0, neigh[..., 10:13])
+    neigh[..., 10:13] *= 1.0 - gathered[..., :1]  # objects have no leader end
     neigh *= mask[..., None]
     if kk < k:  # fewer candidates than slots: pad
         neigh = np.concatenate([neigh, np.zeros((b, n, k - kk, NEIGHBOUR_DIM))], 2)

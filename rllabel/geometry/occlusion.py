@@ -48,12 +48,15 @@ def panel_frames(cam: Camera, label_pos: np.ndarray, facing: str = "camera"):
     if facing == "screen":
         shape = label_pos.shape
         return tuple(np.broadcast_to(cam.rot[:, None, :, k], shape) for k in range(3))
-    normal = cam.pos[:, None, :] - label_pos
-    normal = normal / np.linalg.norm(normal, axis=-1, keepdims=True)
-    right = np.stack([-normal[..., 1], normal[..., 0], np.zeros_like(normal[..., 0])], -1)  # z x normal
-    right = right / np.maximum(np.linalg.norm(right, axis=-1, keepdims=True), 1e-12)
-    up = np.cross(normal, right)
-    return right, up, normal
+    v = cam.pos[:, None, :] - label_pos
+    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
+    inv = 1.0 / np.sqrt(vx * vx + vy * vy + vz * vz)
+    nx, ny, nz = vx * inv, vy * inv, vz * inv
+    inv_h = 1.0 / np.maximum(np.sqrt(nx * nx + ny * ny), 1e-12)
+    rx, ry = -ny * inv_h, nx * inv_h  # right = z x normal, normalised (horizontal)
+    # up = normal x right
+    up = np.stack([-nz * ry, nz * rx, nx * ry - ny * rx], -1)
+    return np.stack([rx, ry, np.zeros_like(rx)], -1), up, np.stack([nx, ny, nz], -1)
 
 
 @dataclass
@@ -102,7 +105,8 @@ def _box_tangent_bounds(proj: Projected, layout: Layout):
     near = np.maximum(d - r, 1e-3)
     # A sphere of radius r at depth d subtends at most r / (d - r) in tangent units around its centre's
     # tangent position scaled for the depth change; pad by the centre's own tangent drift as well.
-    pad = (r + np.abs(proj.object_tan).max(-1) * r) / near
+    t = proj.object_tan
+    pad = r * (1.0 + np.maximum(np.abs(t[..., 0]), np.abs(t[..., 1]))) / near
     return proj.object_tan - pad[..., None], proj.object_tan + pad[..., None], d + r
 
 
@@ -133,7 +137,8 @@ def first_hits(
     d_l = proj.label_depth
     rho = float(np.hypot(hw, hh))
     near = np.maximum(d_l - rho, 1e-3)
-    pad = ((rho + np.abs(proj.label_tan).max(-1) * rho) / near)[..., None]
+    tl = proj.label_tan
+    pad = (rho * (1.0 + np.maximum(np.abs(tl[..., 0]), np.abs(tl[..., 1]))) / near)[..., None]
     pan_lo, pan_hi = proj.label_tan - pad, proj.label_tan + pad
     ray_lo, ray_hi = pan_lo, pan_hi
     lo, hi = _box_corners(state, layout)
@@ -152,47 +157,42 @@ def first_hits(
     if not with_own:
         cand_obj &= ~eye
 
-    # Everything below works with rays written from the camera: a ray of label i through grid offset
-    # (ox, oy) is cam + s * D with D = (c_i - cam) + ox * right_i + oy * up_i, and its origin at s = 1.
-    # Dot products of D with any axis e are then e.(c_i - cam) + ox * e.right_i + oy * e.up_i: three
-    # scalars per (pair, axis) combined with the R offsets, instead of [K, R, 3] arrays.
+    # Rays are written from the camera: the ray of label i through grid offset (ox, oy) is cam + s * D with
+    # D = (c_i - cam) + ox * right_i + oy * up_i, its origin at s = 1. All directions are built once with
+    # one matrix product, then gathered per candidate pair; dot products with a target's axes are again
+    # batched matrix products, never sums over short axes (slow in numpy).
     rel_c = state.label_pos - cam.pos[:, None, :]  # [B, N, 3]
-    ox, oy = off[:, 0], off[:, 1]
-
-    def along(bb, ii, axis):
-        """D . axis for every ray of (bb, ii): [K, R]; ``axis`` is [K, 3]."""
-        p0 = (rel_c[bb, ii] * axis).sum(-1)
-        px = (right[bb, ii] * axis).sum(-1)
-        py = (up[bb, ii] * axis).sum(-1)
-        return p0[:, None] + px[:, None] * ox + py[:, None] * oy
+    basis = np.stack([rel_c, right, up], axis=-2)  # [B, N, 3, 3]: rows c_i - cam, right_i, up_i
+    coeff = np.concatenate([np.ones((nr, 1)), off], 1)  # [R, 3]
+    rays = coeff @ basis  # [B, N, R, 3]: D of every ray
 
     ids, params, flat = [], [], []
     # Panels: intersect the line of sight with panel j's plane beyond the ray's origin, then test the rectangle.
     bb, ii, jj = np.nonzero(cand_lab)
     if bb.size:
-        nj, rj, uj, cj = normal[bb, jj], right[bb, jj], up[bb, jj], rel_c[bb, jj]
-        dn = along(bb, ii, nj)
-        s_hit = (cj * nj).sum(-1)[:, None] / np.where(np.abs(dn) < 1e-12, 1e-12, dn)
-        lx = s_hit * along(bb, ii, rj) - (cj * rj).sum(-1)[:, None]
-        ly = s_hit * along(bb, ii, uj) - (cj * uj).sum(-1)[:, None]
+        axes = np.stack([normal[bb, jj], right[bb, jj], up[bb, jj]], axis=-1)  # [K, 3, 3] columns n, r, u
+        proj_d = rays[bb, ii] @ axes  # [K, R, 3]: D . n, D . r, D . u
+        proj_c = (rel_c[bb, jj][:, None, :] @ axes)[:, 0]  # [K, 3]: (c_j - cam) . n, . r, . u
+        dn = proj_d[..., 0]
+        s_hit = proj_c[:, :1] / np.where(np.abs(dn) < 1e-12, 1e-12, dn)
+        lx = s_hit * proj_d[..., 1] - proj_c[:, 1:2]
+        ly = s_hit * proj_d[..., 2] - proj_c[:, 2:3]
         inside = (s_hit > 1.0 + 1e-9) & (np.abs(lx) <= hw) & (np.abs(ly) <= hh)
         kk, rr = np.nonzero(inside)
         ids.append(jj[kk]); params.append(s_hit[kk, rr] - 1.0); flat.append((bb[kk] * n + ii[kk]) * nr + rr)
     # Object colliders: slab test of the ray beyond its origin (s >= 1) against the axis-aligned box.
     bb, ii, jj = np.nonzero(cand_obj)
     if bb.size:
-        enter = np.full((bb.size, nr), -np.inf)
-        leave = np.full((bb.size, nr), np.inf)
-        eye3 = np.eye(3)
-        for ax in range(3):
-            d = along(bb, ii, np.broadcast_to(eye3[ax], (bb.size, 3)))
-            d = np.where(np.abs(d) < 1e-12, 1e-12, d)
-            c = cam.pos[bb, ax][:, None]
-            s1 = (lo[bb, jj, ax][:, None] - c) / d
-            s2 = (hi[bb, jj, ax][:, None] - c) / d
-            enter = np.maximum(enter, np.minimum(s1, s2))
-            leave = np.minimum(leave, np.maximum(s1, s2))
-        hit = (leave >= np.maximum(enter, 1.0))
+        d = rays[bb, ii]  # [K, R, 3]
+        d = np.where(np.abs(d) < 1e-12, 1e-12, d)
+        inv = 1.0 / d
+        c = cam.pos[bb][:, None, :]
+        s1 = (lo[bb, jj][:, None, :] - c) * inv
+        s2 = (hi[bb, jj][:, None, :] - c) * inv
+        near, far = np.minimum(s1, s2), np.maximum(s1, s2)
+        enter = np.maximum(np.maximum(near[..., 0], near[..., 1]), near[..., 2])
+        leave = np.minimum(np.minimum(far[..., 0], far[..., 1]), far[..., 2])
+        hit = leave >= np.maximum(enter, 1.0)
         kk, rr = np.nonzero(hit)
         ids.append(n + jj[kk]); params.append(np.maximum(enter[kk, rr], 1.0) - 1.0)
         flat.append((bb[kk] * n + ii[kk]) * nr + rr)

@@ -145,9 +145,11 @@ def test_observation_features_of_a_simple_scene():
     assert sorted(neigh[0, :2, 0].tolist()) == [0.0, 1.0]  # one label (0), one object (1)
     # Frame stack at reset: three identical copies of the 18-value self vector.
     torch.testing.assert_close(own[:, :18], own[:, 18:36])
-    # Own object is below its label on screen: relative v < 0, and the panel normal faces the camera.
+    # Own object is below its label on screen: relative v < 0, and the panel normal (camera frame) is a
+    # unit vector pointing back at the camera.
     assert torch.all(own[:, 10] < 0)
-    torch.testing.assert_close(own[:, 6:9], torch.tensor([[0.0, 0.0, 1.0]] * 2))
+    torch.testing.assert_close(own[:, 6:9].norm(dim=-1), torch.ones(2))
+    assert torch.all(own[:, 8] > 0.8)
     # The other label is to the right of label 0 (u increases).
     lab = neigh[0, neigh[0, :, 0] == 0][0]
     assert lab[1] > 0
