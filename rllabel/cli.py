@@ -45,6 +45,60 @@ def cmd_bench(args) -> None:
         raise RLLabelError(f"'rllabel bench {args.what}' is not available yet; try 'rllabel bench env'")
 
 
+def cmd_eval(args) -> None:
+    from rllabel.evaluation.harness import evaluate, parse_methods
+
+    methods = parse_methods(args.methods)
+    ds = _load(args.dataset)
+    result = evaluate(ds, args.split, methods, args.out, seed=args.seed, log=lambda s: print(s, file=sys.stderr))
+    from rllabel.evaluation.harness import format_table
+
+    print(format_table(result))
+    if args.out:
+        print(f"wrote {args.out}/metrics.json, per_scene.csv, table.md and rollouts/", file=sys.stderr)
+
+
+def cmd_train(args) -> None:
+    from dataclasses import replace
+
+    from rllabel.models.policy import ModelConfig
+    from rllabel.training.config import train_config
+    from rllabel.training.ppo import train
+
+    if args.resume and args.out and args.out != args.resume:
+        raise RLLabelError("--resume DIR continues in DIR; do not give a different --out")
+    out = args.resume or args.out or f"runs/{args.dataset}-seed{args.seed}"
+    ds = _load(args.dataset)
+    overrides = {k: v for k, v in {
+        "total_steps": args.total_steps, "num_envs": args.num_envs, "horizon": args.horizon,
+        "warm_start_steps": args.warm_start, "eval_every": args.eval_every, "minibatch": args.minibatch,
+        "epochs": args.epochs, "lr": args.lr,
+    }.items() if v is not None}
+    if args.yaw is not None:
+        overrides["yaw_range"] = (-args.yaw, args.yaw)
+    cfg = train_config("stu" if ds.kind == "campus" else "nba", args.preset, seed=args.seed, **overrides)
+    if args.embed or args.hidden:
+        cfg = replace(cfg, model=replace(cfg.model, embed=args.embed or cfg.model.embed, hidden=args.hidden or cfg.model.hidden))
+    if args.resume:
+        import json
+        from pathlib import Path
+
+        saved = Path(args.resume) / "config.json"
+        if saved.is_file():  # continue with the configuration the run started with
+            from rllabel.training.config import TrainConfig
+
+            t = json.loads(saved.read_text())["train"]
+            t["model"] = ModelConfig(**t["model"])
+            t["curriculum"] = tuple(tuple(c) for c in t["curriculum"])
+            t["yaw_range"], t["pitch_range"] = tuple(t["yaw_range"]), tuple(t["pitch_range"])
+            cfg = replace(TrainConfig(**t), **{k: v for k, v in overrides.items() if k == "total_steps"})
+    summary = train(ds, cfg, out, resume=bool(args.resume), progress=not args.no_progress,
+                    log=lambda s: print(s, file=sys.stderr))
+    print(f"trained {summary['steps']:,} steps in {summary['wall_s'] / 60:.1f} min "
+          f"({summary['steps_per_s']:.0f} steps/s); best validation objective {summary['best_val_objective']:.4f}; "
+          f"policy: {out}/best.pt")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="rllabel", description="AR label placement for moving objects with deep RL.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -55,6 +109,35 @@ def build_parser() -> argparse.ArgumentParser:
     stats.add_argument("--dataset", default="nba", help="nba, stu, synthetic-court, synthetic-campus or a PATH")
     stats.add_argument("--json", action="store_true", help="print JSON (keys scenes, avg_max_objects, avg_speed, avg_distance)")
     stats.set_defaults(func=cmd_data_stats)
+
+    ev = sub.add_parser("eval", help="evaluate placement methods (the paper's Table 2 and more)")
+    ev.add_argument("--dataset", default="nba", help="nba, stu, synthetic-court, synthetic-campus or a PATH")
+    ev.add_argument("--split", default="test", choices=["test", "val", "train", "all"])
+    ev.add_argument("--methods", default="no,force-published,force",
+                    help="comma-separated: no, force-published, force, rl=CKPT, NAME=rl:CKPT")
+    ev.add_argument("--out", default=None, help="folder for metrics.json, per_scene.csv, table.md, rollouts/")
+    ev.add_argument("--seed", type=int, default=0)
+    ev.set_defaults(func=cmd_eval)
+
+    tr = sub.add_parser("train", help="train the RL-Label agent with PPO")
+    tr.add_argument("--dataset", default="nba", help="nba, stu, synthetic-court, synthetic-campus or a PATH")
+    tr.add_argument("--total-steps", type=int, default=None, help="agent-decisions to train for")
+    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--out", default=None, help="run folder (default runs/<dataset>-seed<S>)")
+    tr.add_argument("--resume", default=None, metavar="DIR", help="continue the run in DIR from its last checkpoint")
+    tr.add_argument("--preset", default="faithful", choices=["faithful", "paper-text"])
+    tr.add_argument("--warm-start", type=int, default=None, help="behaviour-cloning updates on the force baseline first")
+    tr.add_argument("--num-envs", type=int, default=None)
+    tr.add_argument("--horizon", type=int, default=None)
+    tr.add_argument("--minibatch", type=int, default=None)
+    tr.add_argument("--epochs", type=int, default=None)
+    tr.add_argument("--lr", type=float, default=None)
+    tr.add_argument("--eval-every", type=int, default=None)
+    tr.add_argument("--embed", type=int, default=None, help="encoder embedding width (authors: 128)")
+    tr.add_argument("--hidden", type=int, default=None, help="MLP width (authors: 256)")
+    tr.add_argument("--yaw", type=float, default=None, help="train with head yaw drawn from [-YAW, YAW] degrees")
+    tr.add_argument("--no-progress", action="store_true", help="no live progress bar (logs still written)")
+    tr.set_defaults(func=cmd_train)
 
     bench = sub.add_parser("bench", help="measure speed")
     bench.add_argument("what", choices=["env", "policy", "train"])

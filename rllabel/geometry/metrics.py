@@ -10,7 +10,9 @@ Definitions (CONTRACTS.md): every physics step is a sample; only label-frames wh
   sampling); ``DIST_pct`` = sum of extra paths / sum of object paths x 100.
 * ``occluded_area``: fraction of the panel's screen area hidden by panels or object boxes in front of it
   (an 8 x 8 sample grid on the panel, lines of sight towards the camera).
-* ``jitter``: mean magnitude of the label's screen-space acceleration (pixels / s^2 at 1920 x 1080).
+* ``jitter``: mean magnitude of the label's screen-space acceleration relative to its object's screen
+  position (pixels / s^2 at 1920 x 1080). Relative, because the objects' own motion (each 25 Hz data row
+  held for two physics steps) would otherwise swamp what the placement method does.
 * ``leader_length``: mean screen length of the leader line (pixels).
 * ``offscreen``: fraction of label-frames whose panel is not entirely on screen.
 * ``readable``: fraction of label-frames inside a run of at least ``READABLE_SECONDS`` during which the
@@ -138,7 +140,8 @@ def scene_metrics(cam1: Camera, object_pos: np.ndarray, present: np.ndarray, off
     extra = (lab_step.sum(0) - obj_step.sum(0))[ever]
     # Jitter: screen acceleration where the label is present at t-1, t, t+1.
     three = pres[2:] & pres[1:-1] & pres[:-2]
-    acc = np.linalg.norm(label_px[2:] - 2 * label_px[1:-1] + label_px[:-2], axis=-1) / dt ** 2
+    rel_px = label_px - object_px
+    acc = np.linalg.norm(rel_px[2:] - 2 * rel_px[1:-1] + rel_px[:-2], axis=-1) / dt ** 2
     leader = np.linalg.norm(label_px - object_px, axis=-1)
     still = np.linalg.norm(rel_vel, axis=-1) < STILL_SPEED
     ok = pres & (area < UNOCCLUDED_AREA) & still

@@ -1,0 +1,214 @@
+"""``rllabel eval``: run placement methods on a data set's scenes and write the paper's Table 2 and more.
+
+Output folder layout (CONTRACTS.md): ``metrics.json``, ``per_scene.csv``, ``table.md`` and
+``rollouts/<method>/<scene>.npz``. Everything is deterministic: methods are deterministic, the viewpoint is
+the authors' fixed camera unless the config says otherwise, and seeds are fixed.
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime as _dt
+import json
+import os
+import platform
+import subprocess
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from rllabel.envs import config_for, split_indices
+from rllabel.errors import RLLabelError
+from rllabel.evaluation.rollout import Recording, make_world, record
+from rllabel.geometry.camera import Camera
+from rllabel.geometry.metrics import METRICS, pool, scene_metrics
+
+PAPER_TABLE2 = {
+    "nba": {"no": (0.15, 0.0, 0.0), "force": (0.05, 0.04, 11.29), "rl": (0.04, 0.02, 7.34)},
+    "stu": {"no": (0.18, 0.0, 0.0), "force": (0.07, 0.06, 11.46), "rl": (0.06, 0.02, 2.58)},
+}
+"""The paper's Table 2 (OCC, INT, DIST m): 'force' is its plane Hedgehog Force baseline."""
+CALIBRATION_NBA = {"no": (0.255, 0.0, 0.0), "force-published": (0.048, 0.156, 11.4)}
+"""The authors' geometry and Force baseline re-run on the NBA test scenes (REFERENCE.md)."""
+BUILTIN_METHODS = ("no", "force-published", "force")
+
+
+def parse_methods(spec: str) -> list[tuple[str, str, str | None]]:
+    """'no,force,rl=CKPT,best=rl:CKPT' -> [(name, kind, checkpoint)]."""
+    out = []
+    for item in [s.strip() for s in spec.split(",") if s.strip()]:
+        if item in BUILTIN_METHODS:
+            out.append((item, item, None))
+        elif item.startswith("rl="):
+            out.append(("rl", "rl", item[3:]))
+        elif "=rl:" in item:
+            name, ckpt = item.split("=rl:", 1)
+            out.append((name, "rl", ckpt))
+        else:
+            raise RLLabelError(f"unknown method {item!r}; expected {', '.join(BUILTIN_METHODS)}, rl=CKPT or NAME=rl:CKPT")
+    names = [n for n, _, _ in out]
+    if len(set(names)) != len(names):
+        raise RLLabelError(f"method names must be unique, got {names}")
+    if not out:
+        raise RLLabelError("no methods given")
+    return out
+
+
+def make_policy(kind: str, config, dataset_name: str, checkpoint: str | None = None):
+    """A placement policy by name (the force baseline with its committed tuned weights)."""
+    if kind == "no":
+        from rllabel.baselines.no_management import NoManagement
+
+        return NoManagement()
+    if kind == "force-published":
+        from rllabel.baselines.force_published import ForcePublished
+
+        return ForcePublished(config.layout)
+    if kind == "force":
+        from rllabel.baselines.force import TUNED, ForceBaseline
+
+        return ForceBaseline(config, TUNED["stu" if dataset_name == "stu" else "nba"])
+    if kind == "rl":
+        from rllabel.models.policy import load_policy
+
+        return load_policy(checkpoint, config)
+    raise RLLabelError(f"unknown method {kind!r}")
+
+
+def git_revision() -> str:
+    try:
+        root = Path(__file__).resolve().parents[2]
+        rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=5)
+        dirty = subprocess.run(["git", "status", "--porcelain"], cwd=root, capture_output=True, text=True, timeout=5)
+        return rev.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "") if rev.returncode == 0 else "unknown"
+    except Exception:
+        return "unknown"
+
+
+def versions() -> dict:
+    import importlib.metadata as md
+
+    out = {"python": platform.python_version()}
+    for pkg in ("rllabel", "numpy", "mujoco", "torch", "torchrl", "tensordict"):
+        try:
+            out[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:
+            pass
+    return out
+
+
+def evaluate(dataset, split: str, methods: list[tuple[str, str, str | None]], out_dir: str | None = None,
+             seed: int = 0, log=print) -> dict:
+    """Run every method on the split's scenes; returns the metrics.json content (and writes files)."""
+    ids = split_indices(dataset, split)
+    if not ids:
+        raise RLLabelError(f"split {split!r} of {dataset.name} has no scenes")
+    scenes = [dataset.scenes[i] for i in ids]
+    cfg = config_for(dataset)
+    out = Path(out_dir) if out_dir else None
+    if out:
+        out.mkdir(parents=True, exist_ok=True)
+    result = {"dataset": dataset.name, "split": split, "scenes": ids, "methods": {}, "meta": {}}
+    rows = []
+    timings = {}
+    for name, kind, ckpt in methods:
+        policy = make_policy(kind, cfg, dataset.name, ckpt)
+        t0 = time.perf_counter()
+        world = make_world(scenes, dataset.kind, cfg, seed=seed)
+        rec = record(world, policy, keep_observations=(kind == "rl"))
+        t_sim = time.perf_counter() - t0
+        per = []
+        for k, scene_id in enumerate(ids):
+            cam = Camera(rec.cam_pos[k:k + 1], rec.cam_rot[k:k + 1])
+            t = int(rec.steps[k])
+            m = scene_metrics(cam, rec.object_pos[k, :t], rec.present[k, :t], rec.offsets[k, :t],
+                              rec.rel_vel[k, :t], cfg.layout, cfg.layout.physics_dt, grid=cfg.ray_grid)
+            per.append(m)
+            rows.append({"method": name, "scene": scene_id, **{key: m[key] for key in METRICS}})
+            if out:
+                save_rollout(out / "rollouts" / name / f"{scene_id}.npz", rec, k, dataset.scenes[scene_id], cfg)
+        agg = pool(per)
+        if ckpt:
+            agg["checkpoint"] = ckpt
+        result["methods"][name] = agg
+        timings[name] = {"simulate_s": t_sim, "total_s": time.perf_counter() - t0}
+        log(f"{name}: OCC {agg['OCC']:.3f}  INT {agg['INT']:.3f}  DIST {agg['DIST_m']:+.2f} m  "
+            f"({timings[name]['total_s']:.1f} s)")
+    result["meta"] = {
+        "git": git_revision(), "config": _jsonable(asdict(cfg)), "seed": seed, "versions": versions(),
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"), "timings": timings,
+        "data": dataset.source if hasattr(dataset, "source") else "", "synthetic": bool(dataset.synthetic),
+    }
+    if out:
+        with open(out / "metrics.json", "w") as f:
+            json.dump(result, f, indent=1)
+        with open(out / "per_scene.csv", "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=["method", "scene", *METRICS])
+            writer.writeheader()
+            writer.writerows(rows)
+        (out / "table.md").write_text(format_table(result))
+    return result
+
+
+def save_rollout(path: Path, rec: Recording, k: int, scene, cfg) -> None:
+    """One scene's recording: per physics step objects, presence, labels (world) and offsets."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    t = int(rec.steps[k])
+    lay = cfg.layout
+    obj = rec.object_pos[k, :t]
+    label_xy = obj + rec.offsets[k, :t]
+    label_pos = np.concatenate([label_xy, np.full(label_xy.shape[:-1] + (1,), lay.label_height)], -1)
+    data = {
+        "dt": np.float64(lay.physics_dt), "object_pos": obj, "present": rec.present[k, :t],
+        "label_pos": label_pos, "label_vel": np.gradient(label_xy, lay.physics_dt, axis=0) if t > 1 else np.zeros_like(label_xy),
+        "offsets": rec.offsets[k, :t], "rel_vel": rec.rel_vel[k, :t], "occupant": rec.occupant[k, :t],
+        "cam_pos": rec.cam_pos[k], "cam_rot": rec.cam_rot[k], "ids": np.array(scene.ids),
+        "square_half": np.float64(lay.square_half), "panel_size": np.array([lay.panel_width, lay.panel_height]),
+    }
+    for key, arr in rec.observations.items():
+        data[f"obs_{key}"] = arr[k]
+    np.savez_compressed(path, **data)
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    return x
+
+
+def format_table(result: dict) -> str:
+    """Table 2 layout for one data set, with the paper's rows and the calibration reference beside it."""
+    name = result["dataset"]
+    lines = [f"## {name} ({result['split']} scenes {result['scenes']})", "",
+             "| method | OCC | INT | DIST (m) | DIST (%) | OCC_labels | OCC_objects | OCC_own |",
+             "|---|---|---|---|---|---|---|---|"]
+    for m, v in result["methods"].items():
+        lines.append(f"| {m} | {v['OCC']:.3f} | {v['INT']:.3f} | {v['DIST_m']:+.2f} | {v['DIST_pct']:+.1f} | "
+                     f"{v['OCC_labels']:.3f} | {v['OCC_objects']:.3f} | {v['OCC_own']:.3f} |")
+    paper = PAPER_TABLE2.get(name)
+    if paper:
+        lines += ["", "Paper (Table 2): " + "; ".join(
+            f"{k} OCC {o:.2f} INT {i:.2f} DIST {d:+.2f} m" for k, (o, i, d) in paper.items())]
+    if name == "nba" and result["split"] == "test":
+        lines += ["Calibration (authors' geometry and Force re-run, NBA test): " + "; ".join(
+            f"{k} OCC {o:.3f} INT {i:.3f} DIST {d:+.1f} m" for k, (o, i, d) in CALIBRATION_NBA.items())]
+    if "force-published" in result["methods"]:
+        fp = result["methods"]["force-published"]
+        lines += ["", "Ratios to force-published (paper RL/Force: NBA 0.8 / 0.5 / 0.65, STU 0.86 / 0.33 / 0.23):", "",
+                  "| method | OCC | INT | DIST |", "|---|---|---|---|"]
+        for m, v in result["methods"].items():
+            r = lambda k: v[k] / fp[k] if fp[k] else float("nan")
+            lines.append(f"| {m} | {r('OCC'):.2f} | {r('INT'):.2f} | {r('DIST_m'):.2f} |")
+    lines += ["", "| method | occluded area | jitter (px/s²) | leader (px) | off-screen | readable |",
+              "|---|---|---|---|---|---|"]
+    for m, v in result["methods"].items():
+        lines.append(f"| {m} | {v['occluded_area']:.3f} | {v['jitter']:.0f} | {v['leader_length']:.0f} | "
+                     f"{v['offscreen']:.3f} | {v['readable']:.3f} |")
+    lines += ["", "95 % confidence intervals over scenes (t): " + "; ".join(
+        f"{m} OCC [{v['OCC_ci95'][0]:.3f}, {v['OCC_ci95'][1]:.3f}] INT [{v['INT_ci95'][0]:.3f}, {v['INT_ci95'][1]:.3f}] "
+        f"DIST [{v['DIST_m_ci95'][0]:+.2f}, {v['DIST_m_ci95'][1]:+.2f}]" for m, v in result["methods"].items())]
+    return "\n".join(lines) + "\n"

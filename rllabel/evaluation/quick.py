@@ -1,0 +1,59 @@
+"""Fast in-loop metrics: OCC, INT and DIST of a whole batch, accumulated while the policy runs.
+
+Used where thousands of episodes must be scored cheaply (tuning the force weights, validating checkpoints
+during training). The numbers are the primary definitions of CONTRACTS.md (same rays, same samples) as
+the full harness computes them; the full harness adds the other readings and extra metrics.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rllabel.envs.world import LabelWorld
+from rllabel.geometry.occlusion import distinct_count
+
+
+def run_quick(world: LabelWorld, policy, scene_ids: np.ndarray) -> dict:
+    """Play ``policy`` on ``scene_ids`` (one per environment); per-environment OCC, INT, DIST_m arrays."""
+    b, m = world.num_envs, world.num_slots
+    world.reset(scene_ids=np.asarray(scene_ids))
+    policy.reset(b, m)
+    occ = np.zeros(b); cross = np.zeros(b); frames = np.zeros(b)
+    lab_path = np.zeros((b, m)); obj_path = np.zeros((b, m)); seen = np.zeros((b, m), bool)
+    prev_lab = prev_obj = prev_pres = None
+    done = np.zeros(b, bool)
+
+    def accumulate():
+        nonlocal prev_lab, prev_obj, prev_pres
+        s = world.last
+        pres = s.present  # [B, S, M]
+        bs, ss = pres.shape[:2]
+        hits = s.first_hit.reshape(bs * ss, m, -1)
+        occ[:] += (distinct_count(hits).reshape(bs, ss, m) * pres).sum((1, 2))
+        cross[:] += (s.crossings * pres).sum((1, 2))
+        frames[:] += pres.sum((1, 2))
+        lab = s.label_pos[..., :2]
+        obj = s.object_pos
+        if prev_lab is not None:
+            lab = np.concatenate([prev_lab[:, None], lab], 1)
+            obj = np.concatenate([prev_obj[:, None], obj], 1)
+            pres = np.concatenate([prev_pres[:, None], pres], 1)
+        both = pres[:, 1:] & pres[:, :-1]
+        lab_path[:] += (np.linalg.norm(np.diff(lab, axis=1), axis=-1) * both).sum(1)
+        obj_path[:] += (np.linalg.norm(np.diff(obj, axis=1), axis=-1) * both).sum(1)
+        seen[:] |= s.present.any(1)
+        prev_lab, prev_obj, prev_pres = s.label_pos[:, -1, :, :2], s.object_pos[:, -1], s.present[:, -1]
+
+    while not done.all():
+        if policy.output == "offset":
+            done = world.step_offsets(policy(None, world.view(world_frame=True)), policy.square_half)
+        else:
+            done = world.step(policy(world.obs, world.view())).done
+        accumulate()
+    extra = np.where(seen, lab_path - obj_path, 0.0)
+    labels = np.maximum(seen.sum(1), 1)
+    return {
+        "OCC": occ / np.maximum(frames, 1), "INT": cross / np.maximum(frames, 1),
+        "DIST_m": extra.sum(1) / labels, "label_frames": frames, "labels": seen.sum(1),
+        "extra_m": extra.sum(1),
+    }

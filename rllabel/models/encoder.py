@@ -1,0 +1,57 @@
+"""The neighbour-attention encoder of RL-Label (paper Sec. 4.1; sizes from the authors' implementation).
+
+For each label: the self vector is embedded (-> ``embed``); each neighbour is concatenated with that
+embedding and embedded (-> ``embed``); a residual multi-head self-attention layer mixes the neighbour
+tokens under a padding mask; a masked mean pool summarises them; the pool is concatenated with the self
+embedding and passed through an MLP (-> ``hidden``).
+
+Two details make padding harmless: the self embedding is always present as an extra, never-masked token
+(so a label with no neighbours never sees an all-masked attention row, which would give NaN), and padded
+neighbours are excluded both as attention keys and from the pool, so they change nothing. Any number of
+leading batch dimensions ([B, M], [B, T, M], ...) is accepted.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+def mlp(sizes: list[int], last_act: bool = True) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for i in range(len(sizes) - 1):
+        layers.append(nn.Linear(sizes[i], sizes[i + 1]))
+        if i < len(sizes) - 2 or last_act:
+            layers.append(nn.ReLU())
+    return nn.Sequential(*layers)
+
+
+class NeighbourEncoder(nn.Module):
+    """Self + masked neighbour attention -> a fixed-size embedding per label."""
+
+    def __init__(self, self_dim: int, neighbour_dim: int, embed: int = 128, heads: int = 4, hidden: int = 256,
+                 layers: int = 2):
+        super().__init__()
+        self.self_embed = mlp([self_dim, embed])
+        self.neighbour_embed = mlp([neighbour_dim + embed, embed])
+        self.attention = nn.MultiheadAttention(embed, heads, batch_first=True)
+        self.norm = nn.LayerNorm(embed)
+        self.head = mlp([2 * embed] + [hidden] * layers)
+        self.out_dim = hidden
+
+    def forward(self, own: torch.Tensor, neighbours: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        lead = own.shape[:-1]
+        own = own.reshape(-1, own.shape[-1])
+        k = neighbours.shape[-2]
+        neighbours = neighbours.reshape(-1, k, neighbours.shape[-1])
+        mask = mask.reshape(-1, k).bool()
+        e_self = self.self_embed(own)  # [N, E]
+        e_nb = self.neighbour_embed(torch.cat([neighbours, e_self[:, None].expand(-1, k, -1)], -1))
+        tokens = torch.cat([e_self[:, None], e_nb], 1)  # [N, 1 + K, E]
+        valid = torch.cat([torch.ones_like(mask[:, :1]), mask], 1)
+        attn, _ = self.attention(tokens, tokens, tokens, key_padding_mask=~valid, need_weights=False)
+        tokens = self.norm(tokens + attn)
+        w = valid.unsqueeze(-1).to(tokens.dtype)
+        pooled = (tokens * w).sum(1) / w.sum(1)
+        out = self.head(torch.cat([e_self, pooled], -1))
+        return out.reshape(*lead, -1)

@@ -1,0 +1,164 @@
+"""Actor and critic as TorchRL modules, built from the environment's specs, and checkpoint loading.
+
+* actor: ``TensorDictModule`` (encoder + Gaussian head: loc, state-independent scale) inside a
+  ``ProbabilisticActor`` with a ``TanhNormal`` distribution, so actions lie in [-1, 1]. Evaluation uses
+  the deterministic (mode) action.
+* critic: a separate encoder and a linear value head, as a ``ValueOperator``. With ``critic_future`` the
+  critic's input additionally holds the objects' recorded future positions (an asymmetric critic: it is
+  used in training only, where the trajectories are known in advance).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import torch
+from tensordict.nn import NormalParamExtractor, TensorDictModule
+from torch import nn
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
+
+from rllabel.errors import RLLabelError
+from rllabel.models.encoder import NeighbourEncoder
+
+OBS = ("agents", "observation")
+OWN, NEIGH, NMASK = OBS + ("own",), OBS + ("neighbours",), OBS + ("neighbour_mask",)
+ACTION = ("agents", "action")
+VALUE = ("agents", "state_value")
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Sizes of the networks (defaults: the authors' implementation)."""
+
+    embed: int = 128
+    """Self and neighbour embedding width."""
+    heads: int = 4
+    """Attention heads."""
+    hidden: int = 256
+    """Width of the MLP after the concatenation."""
+    layers: int = 2
+    """Depth of that MLP."""
+    init_log_std: float = -0.5
+    """Initial log standard deviation of the Gaussian policy (before tanh)."""
+
+
+class ActorNet(nn.Module):
+    def __init__(self, own_dim: int, neigh_dim: int, action_dim: int, cfg: ModelConfig):
+        super().__init__()
+        self.encoder = NeighbourEncoder(own_dim, neigh_dim, cfg.embed, cfg.heads, cfg.hidden, cfg.layers)
+        self.loc = nn.Linear(self.encoder.out_dim, action_dim)
+        nn.init.zeros_(self.loc.bias)
+        self.loc.weight.data.mul_(0.01)
+        self.log_std = nn.Parameter(torch.full((action_dim,), cfg.init_log_std))
+
+    def forward(self, own, neighbours, mask):
+        loc = self.loc(self.encoder(own, neighbours, mask))
+        scale = self.log_std.clamp(-5.0, 1.0).exp().expand_as(loc)
+        return loc, scale
+
+
+class CriticNet(nn.Module):
+    def __init__(self, own_dim: int, neigh_dim: int, cfg: ModelConfig):
+        super().__init__()
+        self.encoder = NeighbourEncoder(own_dim, neigh_dim, cfg.embed, cfg.heads, cfg.hidden, cfg.layers)
+        self.value = nn.Linear(self.encoder.out_dim, 1)
+
+    def forward(self, own, neighbours, mask):
+        return self.value(self.encoder(own, neighbours, mask))
+
+
+def dims_from_env(env) -> tuple[int, int, int]:
+    spec = env.observation_spec
+    return (spec[OWN].shape[-1], spec[NEIGH].shape[-1], env.action_spec[ACTION].shape[-1])
+
+
+def make_actor(own_dim: int, neigh_dim: int, action_dim: int, cfg: ModelConfig = ModelConfig()) -> ProbabilisticActor:
+    net = TensorDictModule(ActorNet(own_dim, neigh_dim, action_dim, cfg), in_keys=[OWN, NEIGH, NMASK],
+                           out_keys=[("agents", "loc"), ("agents", "scale")])
+    return ProbabilisticActor(
+        net, in_keys={"loc": ("agents", "loc"), "scale": ("agents", "scale")}, out_keys=[ACTION],
+        distribution_class=TanhNormal, distribution_kwargs={"low": -1.0, "high": 1.0},
+        return_log_prob=True, log_prob_key=("agents", "action_log_prob"),
+    )
+
+
+def make_critic(own_dim: int, neigh_dim: int, cfg: ModelConfig = ModelConfig(), critic_own_key=OWN) -> ValueOperator:
+    return ValueOperator(CriticNet(own_dim, neigh_dim, cfg), in_keys=[critic_own_key, NEIGH, NMASK], out_keys=[VALUE])
+
+
+# --- checkpoints --------------------------------------------------------------------------------------------
+CHECKPOINT_FORMAT = "rllabel-policy-1"
+
+
+def policy_state(actor, dims, model_cfg: ModelConfig, dataset: str, extra: dict | None = None) -> dict:
+    """What a shipped policy file holds: weights, sizes and provenance (plain tensors and strings only)."""
+    return {"format": CHECKPOINT_FORMAT, "dims": list(dims), "model": asdict(model_cfg), "dataset": dataset,
+            "actor": actor.state_dict(), **(extra or {})}
+
+
+def load_checkpoint(path) -> dict:
+    """Load a checkpoint safely (``weights_only=True``) with clear errors for missing or corrupt files."""
+    p = Path(path)
+    if not p.is_file():
+        raise RLLabelError(f"checkpoint {path} does not exist")
+    try:
+        state = torch.load(p, map_location="cpu", weights_only=True)
+    except Exception as err:  # truncated zip, wrong format, pickled objects that are not plain data
+        raise RLLabelError(f"checkpoint {path} cannot be read ({type(err).__name__}: {str(err).splitlines()[0][:120]})") from None
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        raise RLLabelError(f"{path} is not an rllabel policy checkpoint (format {CHECKPOINT_FORMAT!r} expected)")
+    return state
+
+
+def actor_from_state(state: dict, path="checkpoint"):
+    dims = tuple(state["dims"])
+    cfg = ModelConfig(**state["model"])
+    actor = make_actor(*dims, cfg)
+    try:
+        actor.load_state_dict(state["actor"])
+    except RuntimeError as err:
+        raise RLLabelError(f"{path} does not match the model it declares: {str(err).splitlines()[0][:160]}") from None
+    return actor, dims, cfg
+
+
+class LearnedPolicy:
+    """A trained actor as a placement method for the evaluation harness (deterministic actions)."""
+
+    output = "action"
+    control_period = 5
+    square_half = None
+
+    def __init__(self, actor, name: str = "rl"):
+        self.actor = actor.eval()
+        self.name = name
+
+    def reset(self, num_envs: int, num_slots: int) -> None:
+        pass
+
+    @torch.no_grad()
+    def __call__(self, obs, view):
+        from tensordict import TensorDict
+
+        b, m = obs.agent_mask.shape
+        td = TensorDict({"agents": TensorDict({"observation": TensorDict({
+            "own": torch.as_tensor(obs.self_features, dtype=torch.float32),
+            "neighbours": torch.as_tensor(obs.neighbours, dtype=torch.float32),
+            "neighbour_mask": torch.as_tensor(obs.neighbour_mask),
+        }, batch_size=[b, m])}, batch_size=[b, m])}, batch_size=[b])
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            self.actor(td)
+        return td.get(ACTION).numpy().astype(float)
+
+
+def load_policy(path, env_config=None, name: str = "rl") -> LearnedPolicy:
+    state = load_checkpoint(path)
+    actor, dims, _ = actor_from_state(state, path)
+    if env_config is not None:
+        from rllabel.envs.observations import NEIGHBOUR_DIM, SELF_DIM
+
+        expect = (env_config.observation.frame_stack * SELF_DIM, NEIGHBOUR_DIM, 2)
+        if tuple(dims) != expect:
+            raise RLLabelError(f"checkpoint {path} expects observations {dims}, this configuration gives {expect}")
+    return LearnedPolicy(actor, name)

@@ -1,0 +1,260 @@
+"""PPO for label placement, assembled from TorchRL's pieces (Collector, GAE, ClipPPOLoss).
+
+The loop in one function (``train``): collect ``num_envs x horizon`` decisions with the stochastic actor,
+compute GAE per agent, keep only the agent-steps of present, controlled labels (padded slots and labels
+outside the curriculum are masked out of the loss and of advantage normalisation), run a few epochs of
+clipped-PPO minibatch updates, and every few iterations score the deterministic policy on the validation
+scenes, keeping the best checkpoint. Checkpoints are written atomically; ``resume`` continues a killed run
+from its last checkpoint; Ctrl-C saves one before exiting.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import signal
+import time
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+from torchrl.collectors import Collector
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value import GAE
+
+from rllabel.envs import config_for, make_env, split_indices
+from rllabel.errors import RLLabelError
+from rllabel.evaluation.quick import run_quick
+from rllabel.evaluation.rollout import make_world
+from rllabel.models.policy import (ACTION, VALUE, LearnedPolicy, ModelConfig, dims_from_env, make_actor,
+                                   make_critic, policy_state)
+from rllabel.training.config import TrainConfig, controlled_at
+
+KEYS = dict(action=ACTION, sample_log_prob=("agents", "action_log_prob"), value=VALUE,
+            reward=("agents", "reward"), done=("agents", "done"), terminated=("agents", "terminated"),
+            advantage=("agents", "advantage"), value_target=("agents", "value_target"))
+STATE_FILE = "checkpoint.pt"
+BEST_FILE = "best.pt"
+
+
+def atomic_save(obj, path: Path) -> None:
+    """Write to a temporary file, then rename: a crash never leaves a half-written checkpoint."""
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+def _agent_dones(data: TensorDict) -> None:
+    """Per-agent done/terminated [B, T, M, 1]: the episode's, or the label's object leaving the scene."""
+    mask = data["agents", "mask"]
+    next_mask = data["next", "agents", "mask"]
+    m = mask.shape[-1]
+    done = data["next", "done"].unsqueeze(-2).expand(*mask.shape, 1)
+    term = data["next", "terminated"].unsqueeze(-2).expand(*mask.shape, 1)
+    left = (mask & ~next_mask).unsqueeze(-1)
+    data.set(("next", "agents", "done"), done | left)
+    data.set(("next", "agents", "terminated"), term | left)
+
+
+def validation_score(dataset, actor, env_cfg, scene_ids) -> dict:
+    """OCC, INT, DIST_m and the objective of the deterministic policy on ``scene_ids``."""
+    world = make_world([dataset.scenes[i] for i in scene_ids], dataset.kind, env_cfg)
+    m = run_quick(world, LearnedPolicy(actor), np.arange(world.num_envs))
+    frames = m["label_frames"].sum()
+    out = {"OCC": float((m["OCC"] * m["label_frames"]).sum() / frames),
+           "INT": float((m["INT"] * m["label_frames"]).sum() / frames),
+           "DIST_m": float(m["extra_m"].sum() / m["labels"].sum())}
+    out["objective"] = out["OCC"] + out["INT"] + 0.01 * out["DIST_m"]
+    return out
+
+
+def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress: bool = True,
+          log=print, tensorboard: bool = True) -> dict:
+    """Train a policy on ``dataset``'s train scenes; returns a summary (also written to ``summary.json``)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    env_cfg = config_for(dataset, yaw_range=cfg.yaw_range, pitch_range=cfg.pitch_range)
+    val_ids = split_indices(dataset, "val")
+    env = make_env(dataset, "train", num_envs=cfg.num_envs, seed=cfg.seed, config=env_cfg)
+    dims = dims_from_env(env)
+    actor = make_actor(*dims, cfg.model)
+    critic = make_critic(dims[0], dims[1], cfg.model)
+    loss = ClipPPOLoss(actor, critic, clip_epsilon=cfg.clip, entropy_coeff=cfg.entropy, critic_coeff=cfg.value_coef,
+                       loss_critic_type="smooth_l1", normalize_advantage=False)
+    loss.set_keys(**KEYS)
+    # vmap over the critic has no batching rule for CPU attention kernels and falls back to a slow loop.
+    gae = GAE(gamma=cfg.gamma, lmbda=cfg.lmbda, value_network=critic, average_gae=False, deactivate_vmap=True)
+    gae.set_keys(**{k: v for k, v in KEYS.items() if k in ("advantage", "value_target", "value", "reward", "done", "terminated")})
+    optim = torch.optim.Adam(loss.parameters(), lr=cfg.lr)
+    state = {"step": 0, "iteration": 0, "best": math.inf, "wall_s": 0.0, "history": []}
+    ckpt_path = out / STATE_FILE
+    if resume:
+        if not ckpt_path.is_file():
+            raise RLLabelError(f"nothing to resume in {out}: {STATE_FILE} not found")
+        saved = torch.load(ckpt_path, map_location="cpu", weights_only=True)
+        if saved.get("dims") != list(dims) or saved.get("model") != asdict(cfg.model):
+            raise RLLabelError(f"{ckpt_path} was trained with a different model or observation; start a new --out")
+        actor.load_state_dict(saved["actor"])
+        critic.load_state_dict(saved["critic"])
+        optim.load_state_dict(saved["optim"])
+        state.update({k: saved[k] for k in ("step", "iteration", "best", "wall_s")})
+        torch.set_rng_state(saved["torch_rng"])
+        env.world.rng.bit_generator.state = json.loads(saved["np_rng"])
+        log(f"resumed from {ckpt_path} at step {state['step']:,} (iteration {state['iteration']})")
+    with open(out / "config.json", "w") as f:
+        json.dump({"dataset": dataset.name, "train": _plain(asdict(cfg)), "env": _plain(asdict(env_cfg))}, f, indent=1)
+
+    def save_state():
+        atomic_save({
+            "format": "rllabel-train-1", "dims": list(dims), "model": asdict(cfg.model),
+            "actor": actor.state_dict(), "critic": critic.state_dict(), "optim": optim.state_dict(),
+            "step": state["step"], "iteration": state["iteration"], "best": state["best"],
+            "wall_s": state["wall_s"], "torch_rng": torch.get_rng_state(),
+            "np_rng": json.dumps(env.world.rng.bit_generator.state),
+        }, ckpt_path)
+
+    if cfg.warm_start_steps and not resume:
+        from rllabel.training.warm_start import warm_start
+
+        state["warm_start"] = warm_start(dataset, actor, critic, env_cfg, cfg.gamma, cfg.warm_start_steps,
+                                         seed=cfg.seed, log=log)
+        with torch.no_grad():  # explore around the imitated policy, not away from it
+            actor.module[0].module.log_std.fill_(cfg.warm_start_log_std)
+        atomic_save(policy_state(actor, dims, cfg.model, dataset.name, {"train": {"step": 0, "warm_start": True}}),
+                    out / "warm_start.pt")
+    env.world.num_controlled = controlled_at(cfg, state["step"] / cfg.total_steps)
+    frames = cfg.num_envs * cfg.horizon
+    collector = Collector(env, actor, frames_per_batch=frames, total_frames=-1, auto_register_policy_transforms=False)
+    csv_path = out / "progress.csv"
+    new_csv = not csv_path.exists() or not resume
+    csv_file = open(csv_path, "w" if new_csv else "a", newline="")
+    writer = None
+    tb = None
+    if tensorboard:
+        try:
+            from torch.utils.tensorboard import SummaryWriter
+
+            tb = SummaryWriter(str(out / "tb"))
+        except Exception:  # tensorboard missing: CSV only
+            tb = None
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=cfg.total_steps, initial=state["step"], unit="step", unit_scale=True, dynamic_ncols=True)
+    interrupted = False
+    previous = signal.getsignal(signal.SIGINT)
+
+    def on_sigint(signum, frame):
+        nonlocal interrupted
+        interrupted = True
+
+    signal.signal(signal.SIGINT, on_sigint)
+    t_start = time.perf_counter() - state["wall_s"]
+    try:
+        for data in collector:
+            t_iter = time.perf_counter()
+            frac = state["step"] / cfg.total_steps
+            _agent_dones(data)
+            mask = data["agents", "mask"]
+            data.set(("next", "agents", "reward"), data["next", "agents", "reward"] * cfg.reward_scale)
+            with torch.no_grad():
+                gae(data)
+            samples = TensorDict({"agents": data["agents"][mask]}, batch_size=[int(mask.sum())])
+            adv = samples["agents", "advantage"]
+            samples.set(("agents", "advantage"), (adv - adv.mean()) / (adv.std() + 1e-8))
+            n = samples.shape[0]
+            lr = cfg.lr * (1 - frac) if cfg.lr_decay else cfg.lr
+            for g in optim.param_groups:
+                g["lr"] = max(lr, 1e-6)
+            stats = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0}
+            updates = 0
+            for _ in range(cfg.epochs):
+                perm = torch.randperm(n)
+                for s in range(0, n, cfg.minibatch):
+                    mb = samples[perm[s:s + cfg.minibatch]]
+                    lv = loss(mb)
+                    total = lv["loss_objective"] + lv["loss_critic"] + lv["loss_entropy"]
+                    optim.zero_grad()
+                    total.backward()
+                    torch.nn.utils.clip_grad_norm_(loss.parameters(), cfg.max_grad_norm)
+                    optim.step()
+                    for k in stats:
+                        stats[k] += float(lv[k].detach())
+                    updates += 1
+            collector.update_policy_weights_()
+            state["step"] += n
+            state["iteration"] += 1
+            state["wall_s"] = time.perf_counter() - t_start
+            env.world.num_controlled = controlled_at(cfg, state["step"] / cfg.total_steps)
+            info = data["next", "agents", "info"]
+            valid = mask.unsqueeze(-1).float()
+            steps_per_decision = env.config.physics_steps_per_decision
+            row = {
+                "step": state["step"], "iteration": state["iteration"], "wall_s": round(state["wall_s"], 1),
+                "steps_per_s": round(n / max(time.perf_counter() - t_iter, 1e-9) if state["iteration"] == 1 else state["step"] / max(state["wall_s"], 1e-9), 1),
+                "train/reward": float((data["next", "agents", "reward"] * valid).sum() / valid.sum()),
+                "train/occlusions": float((info["occlusions"] * valid).sum() / valid.sum() / steps_per_decision),
+                "train/crossings": float((info["crossings"] * valid).sum() / valid.sum() / steps_per_decision),
+                "train/controlled": env.world.num_controlled,
+                "train/lr": lr, **{f"train/{k}": v / max(updates, 1) for k, v in stats.items()},
+            }
+            if state["iteration"] % cfg.eval_every == 0 or state["step"] >= cfg.total_steps or interrupted:
+                val = validation_score(dataset, actor, replace(env_cfg, yaw_range=(0.0, 0.0), pitch_range=(45.0, 45.0)), val_ids)
+                row.update({f"val/{k}": v for k, v in val.items()})
+                if val["objective"] < state["best"]:
+                    state["best"] = val["objective"]
+                    atomic_save(policy_state(actor, dims, cfg.model, dataset.name, {
+                        "train": {"step": state["step"], "iteration": state["iteration"], "seed": cfg.seed,
+                                  "wall_s": state["wall_s"], "val": val}}), out / BEST_FILE)
+            if writer is None:
+                writer = csv.DictWriter(csv_file, fieldnames=list(row.keys()) + [f"val/{k}" for k in ("OCC", "INT", "DIST_m", "objective") if f"val/{k}" not in row], extrasaction="ignore")
+                if new_csv:
+                    writer.writeheader()
+            writer.writerow(row)
+            csv_file.flush()
+            if tb is not None:
+                for k, v in row.items():
+                    if isinstance(v, (int, float)) and k not in ("step",):
+                        tb.add_scalar(k, v, state["step"])
+            if bar is not None:
+                bar.update(n)
+                eta = (cfg.total_steps - state["step"]) / max(state["step"] / max(state["wall_s"], 1e-9), 1e-9)
+                bar.set_postfix_str(f"reward {row['train/reward']:+.3f} occ {row['train/occlusions']:.3f} "
+                                    f"int {row['train/crossings']:.3f} labels {row['train/controlled']} "
+                                    + (f"val {row['val/objective']:.3f} " if "val/objective" in row else "")
+                                    + f"eta {eta / 60:.0f}m")
+            save_state()
+            if interrupted:
+                log(f"interrupted: checkpoint saved at step {state['step']:,} in {ckpt_path}")
+                break
+            if state["step"] >= cfg.total_steps:
+                break
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        collector.shutdown()
+        csv_file.close()
+        if tb is not None:
+            tb.close()
+        if bar is not None:
+            bar.close()
+    summary = {"dataset": dataset.name, "steps": state["step"], "iterations": state["iteration"],
+               "wall_s": state["wall_s"], "steps_per_s": state["step"] / max(state["wall_s"], 1e-9),
+               "best_val_objective": state["best"], "interrupted": interrupted, "seed": cfg.seed, "out": str(out)}
+    with open(out / "summary.json", "w") as f:
+        json.dump(summary, f, indent=1)
+    return summary
+
+
+def _plain(x):
+    if isinstance(x, dict):
+        return {k: _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    return x

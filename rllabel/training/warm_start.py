@@ -1,0 +1,82 @@
+"""Warm start: imitate the tuned force baseline before PPO (as CrowdNav warm-starts from a classic planner).
+
+The force baseline is played on the train scenes; the actor learns to reproduce its actions (regression of
+the deterministic action, tanh(loc), on the force action) and the critic learns the discounted return of
+the force baseline's rewards, so PPO starts from a competent policy and a calibrated value function
+instead of from random labels.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import torch
+
+from rllabel.baselines.force import TUNED, ForceBaseline
+from rllabel.envs import split_indices
+from rllabel.evaluation.rollout import make_world
+
+
+def collect_force_demos(dataset, env_cfg, gamma: float, repeats: int = 1, seed: int = 0):
+    """Observations, force actions and discounted returns of every controlled agent-decision."""
+    ids = split_indices(dataset, "train")
+    scenes = [dataset.scenes[i] for i in ids] * repeats
+    world = make_world(scenes, dataset.kind, env_cfg, seed=seed)
+    policy = ForceBaseline(env_cfg, TUNED["stu" if dataset.name == "stu" else "nba"])
+    world.reset(scene_ids=np.arange(world.num_envs))
+    policy.reset(world.num_envs, world.num_slots)
+    own, neigh, nmask, act, rew, valid = [], [], [], [], [], []
+    done = np.zeros(world.num_envs, bool)
+    while not done.all():
+        obs = world.obs
+        a = policy(obs, world.view())
+        res = world.step(a)
+        own.append(obs.self_features.astype(np.float32)); neigh.append(obs.neighbours.astype(np.float32))
+        nmask.append(obs.neighbour_mask.copy()); act.append(a.astype(np.float32))
+        rew.append(res.reward.astype(np.float32)); valid.append(obs.agent_mask.copy())
+        done = res.done
+    rew = np.stack(rew, 1)  # [B, T, M]
+    valid_a = np.stack(valid, 1)
+    ret = np.zeros_like(rew)
+    running = np.zeros(rew[:, 0].shape, np.float32)
+    for t in range(rew.shape[1] - 1, -1, -1):
+        running = rew[:, t] + gamma * running * valid_a[:, t]
+        ret[:, t] = running
+    sel = valid_a
+    return {
+        "own": torch.from_numpy(np.stack(own, 1)[sel]), "neighbours": torch.from_numpy(np.stack(neigh, 1)[sel]),
+        "neighbour_mask": torch.from_numpy(np.stack(nmask, 1)[sel]), "action": torch.from_numpy(np.stack(act, 1)[sel]),
+        "return": torch.from_numpy(ret[sel]),
+    }
+
+
+def warm_start(dataset, actor, critic, env_cfg, gamma: float, updates: int, batch: int = 1024, lr: float = 1e-3,
+               seed: int = 0, log=print) -> dict:
+    """Behaviour cloning of the force baseline (actor) and return regression (critic), in place."""
+    t0 = time.perf_counter()
+    demos = collect_force_demos(dataset, env_cfg, gamma, seed=seed)
+    n = demos["own"].shape[0]
+    actor_net = actor.module[0].module  # TensorDictModule -> ActorNet
+    critic_net = critic.module
+    params = list(actor_net.parameters()) + list(critic_net.parameters())
+    opt = torch.optim.Adam(params, lr=lr)
+    target = demos["action"].clamp(-0.97, 0.97)
+    ret = demos["return"][:, None]
+    ret_scale = float(ret.abs().mean()) + 1e-6
+    gen = torch.Generator().manual_seed(seed)
+    last = {}
+    for u in range(updates):
+        idx = torch.randint(0, n, (min(batch, n),), generator=gen)
+        loc, _ = actor_net(demos["own"][idx], demos["neighbours"][idx], demos["neighbour_mask"][idx])
+        bc = ((torch.tanh(loc) - target[idx]) ** 2).mean()
+        v = critic_net(demos["own"][idx], demos["neighbours"][idx], demos["neighbour_mask"][idx])
+        vl = (((v - ret[idx]) / ret_scale) ** 2).mean()
+        opt.zero_grad()
+        (bc + vl).backward()
+        torch.nn.utils.clip_grad_norm_(params, 1.0)
+        opt.step()
+        last = {"bc_mse": float(bc.detach()), "value_mse": float(vl.detach())}
+        if (u + 1) % max(1, updates // 5) == 0:
+            log(f"warm start {u + 1}/{updates}: action MSE {last['bc_mse']:.4f}, value MSE (scaled) {last['value_mse']:.4f}")
+    return {"samples": n, "updates": updates, "wall_s": time.perf_counter() - t0, **last}
