@@ -99,6 +99,28 @@ def cmd_train(args) -> None:
           f"policy: {out}/best.pt")
 
 
+def cmd_demo(args) -> None:
+    """The main job on a built-in default: evaluate every method on both data sets' test scenes."""
+    from pathlib import Path
+
+    from rllabel.data import data_root
+    from rllabel.evaluation.harness import evaluate, format_table, parse_methods
+
+    root = Path(__file__).resolve().parents[1]
+    names = ["nba", "stu"] if data_root() is not None else ["synthetic-court", "synthetic-campus"]
+    out = Path(args.out)
+    for name in names:
+        ds = _load(name)
+        methods = "no,force-published,force"
+        shipped = root / "policies" / f"{'stu' if ds.kind == 'campus' else 'nba'}.pt"
+        if shipped.is_file():
+            methods += f",rl={shipped}"
+        print(f"== {name}: {methods}", file=sys.stderr)
+        result = evaluate(ds, "test", parse_methods(methods), str(out / name), log=lambda s: print(s, file=sys.stderr))
+        print(format_table(result))
+    print(f"results in {out}/<dataset>/ (metrics.json, per_scene.csv, table.md, rollouts/)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="rllabel", description="AR label placement for moving objects with deep RL.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -138,6 +160,10 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--yaw", type=float, default=None, help="train with head yaw drawn from [-YAW, YAW] degrees")
     tr.add_argument("--no-progress", action="store_true", help="no live progress bar (logs still written)")
     tr.set_defaults(func=cmd_train)
+
+    demo = sub.add_parser("demo", help="evaluate every method on both data sets' test scenes")
+    demo.add_argument("--out", default="results/demo")
+    demo.set_defaults(func=cmd_demo)
 
     bench = sub.add_parser("bench", help="measure speed")
     bench.add_argument("what", choices=["env", "policy", "train"])

@@ -1,0 +1,113 @@
+"""Training: a smoke run, resume after an interruption, the CLI, and a short run that must learn."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from rllabel.data.registry import Dataset
+from rllabel.envs.config import env_config
+from rllabel.evaluation.quick import run_quick
+from rllabel.evaluation.rollout import make_world
+from rllabel.models.policy import ModelConfig, load_policy
+from rllabel.training.config import train_config
+from rllabel.training.ppo import train
+from tests.conftest import line_scene
+
+TINY = ModelConfig(embed=16, hidden=32)
+
+
+def crowd(frames=76, n_scenes=6):
+    """Four objects in a row, 0.8 m apart: their 0.9 m wide labels overlap unless moved."""
+    scenes = [line_scene(4, frames=frames, spacing=0.8, speed=0.5, seed=s) for s in range(n_scenes)]
+    return Dataset("crowd", "court", scenes, {"train": [0, 1, 2, 3], "val": [4], "test": [5]}, synthetic=True)
+
+
+def _tiny(**kw):
+    base = dict(total_steps=2 * 4 * 15 * 4, num_envs=4, horizon=15, minibatch=128, eval_every=1, model=TINY,
+                curriculum=((0.0, 4),), threads=1)
+    base.update(kw)
+    return train_config("nba", **base)
+
+
+def test_smoke_run_writes_logs_and_checkpoints(tmp_path):
+    summary = train(crowd(), _tiny(), tmp_path, progress=False, tensorboard=False)
+    assert summary["iterations"] == 2
+    rows = list(csv.DictReader(open(tmp_path / "progress.csv")))
+    assert len(rows) == 2 and "val/OCC" in rows[0] and rows[0]["val/OCC"] != ""
+    assert (tmp_path / "checkpoint.pt").is_file() and (tmp_path / "best.pt").is_file()
+    state = torch.load(tmp_path / "best.pt", weights_only=True)
+    assert state["dataset"] == "crowd"
+    load_policy(tmp_path / "best.pt", env_config("nba"))
+
+
+def test_resume_continues_from_the_saved_step(tmp_path):
+    ds = crowd()
+    first = train(ds, _tiny(), tmp_path, progress=False, tensorboard=False)
+    saved = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
+    assert saved["step"] == first["steps"]
+    more = train(ds, _tiny(total_steps=first["steps"] * 2), tmp_path, resume=True, progress=False, tensorboard=False)
+    assert more["steps"] > first["steps"] and more["iterations"] == first["iterations"] + 2
+    rows = list(csv.DictReader(open(tmp_path / "progress.csv")))
+    assert [int(r["iteration"]) for r in rows] == [1, 2, 3, 4]
+
+
+def test_resume_without_a_checkpoint_is_a_clear_error(tmp_path):
+    from rllabel.errors import RLLabelError
+
+    with pytest.raises(RLLabelError, match="nothing to resume"):
+        train(crowd(), _tiny(), tmp_path / "empty", resume=True, progress=False, tensorboard=False)
+
+
+def test_warm_start_imitates_the_force_baseline(tmp_path):
+    summary = train(crowd(), _tiny(warm_start_steps=30), tmp_path, progress=False, tensorboard=False)
+    assert (tmp_path / "warm_start.pt").is_file() and summary["steps"] > 0
+
+
+def test_cli_train_runs_and_reports(tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.run(
+        [sys.executable, "-m", "rllabel.cli", "train", "--dataset", "synthetic-court", "--total-steps", "600",
+         "--num-envs", "2", "--horizon", "10", "--minibatch", "256", "--embed", "16", "--hidden", "32",
+         "--eval-every", "1", "--out", str(out), "--no-progress"],
+        capture_output=True, text=True, timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "trained" in proc.stdout and (out / "best.pt").is_file()
+    assert json.loads((out / "summary.json").read_text())["steps"] >= 600
+    bad = subprocess.run([sys.executable, "-m", "rllabel.cli", "train", "--resume", str(tmp_path / "none")],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr and "nothing to resume" in bad.stderr
+
+
+@pytest.mark.slow
+def test_a_short_run_learns_to_cut_occlusion(tmp_path):
+    """A couple of minutes of PPO on the crowded row must cut OCC by at least 30 % against random actions."""
+    ds = crowd(frames=76, n_scenes=6)
+    cfg = _tiny(total_steps=160_000, num_envs=16, horizon=30, minibatch=1024, lr=1e-3, eval_every=10,
+                model=ModelConfig(embed=32, hidden=64), threads=2, entropy=0.0)
+    train(ds, cfg, tmp_path, progress=False, tensorboard=False)
+    env_cfg = env_config("nba")
+    learned = run_quick(make_world([ds.scenes[i] for i in (0, 1, 2, 3)], "court", env_cfg),
+                        load_policy(tmp_path / "best.pt", env_cfg), np.arange(4))
+
+    class Random:
+        output, control_period, square_half, name = "action", 5, None, "random"
+
+        def __init__(self):
+            self.rng = np.random.default_rng(0)
+
+        def reset(self, b, m):
+            pass
+
+        def __call__(self, obs, view):
+            return self.rng.uniform(-1, 1, view.offsets.shape)
+
+    rand = run_quick(make_world([ds.scenes[i] for i in (0, 1, 2, 3)], "court", env_cfg), Random(), np.arange(4))
+    assert learned["OCC"].mean() <= 0.7 * rand["OCC"].mean(), (learned["OCC"].mean(), rand["OCC"].mean())
