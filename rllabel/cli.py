@@ -121,6 +121,22 @@ def cmd_demo(args) -> None:
     print(f"results in {out}/<dataset>/ (metrics.json, per_scene.csv, table.md, rollouts/)")
 
 
+def cmd_heatmap(args) -> None:
+    import numpy as np
+
+    from rllabel.envs import config_for
+    from rllabel.evaluation.heatmap import save_heatmap_png, value_heatmap
+
+    ds = _load(args.dataset)
+    hm = value_heatmap(args.checkpoint, ds, config_for(ds), args.scene, args.label, args.step, args.grid)
+    np.save(args.out.rsplit(".", 1)[0] + ".npy", hm["values"])
+    save_heatmap_png(hm, args.out)
+    v = hm["values"]
+    best = np.unravel_index(np.argmax(v), v.shape)
+    print(f"value heatmap {v.shape[0]}x{v.shape[1]}: min {v.min():.4f} max {v.max():.4f} at action "
+          f"({hm['axis'][best[1]]:+.2f}, {hm['axis'][best[0]]:+.2f}); wrote {args.out}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="rllabel", description="AR label placement for moving objects with deep RL.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -160,6 +176,16 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--yaw", type=float, default=None, help="train with head yaw drawn from [-YAW, YAW] degrees")
     tr.add_argument("--no-progress", action="store_true", help="no live progress bar (logs still written)")
     tr.set_defaults(func=cmd_train)
+
+    hm = sub.add_parser("heatmap", help="the critic's value over a label's action space (paper Fig. 10)")
+    hm.add_argument("--checkpoint", required=True)
+    hm.add_argument("--dataset", default="nba")
+    hm.add_argument("--scene", type=int, default=0)
+    hm.add_argument("--label", type=int, default=0)
+    hm.add_argument("--step", type=int, default=50, help="decision at which the grid of actions is tried")
+    hm.add_argument("--grid", type=int, default=30)
+    hm.add_argument("--out", default="heatmap.png", help="PNG path; the array is saved beside it as .npy")
+    hm.set_defaults(func=cmd_heatmap)
 
     demo = sub.add_parser("demo", help="evaluate every method on both data sets' test scenes")
     demo.add_argument("--out", default="results/demo")

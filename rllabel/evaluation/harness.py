@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rllabel._util import plain
 from rllabel.envs import config_for, split_indices
 from rllabel.errors import RLLabelError
 from rllabel.evaluation.rollout import Recording, make_world, record
@@ -137,7 +138,7 @@ def evaluate(dataset, split: str, methods: list[tuple[str, str, str | None]], ou
         log(f"{name}: OCC {agg['OCC']:.3f}  INT {agg['INT']:.3f}  DIST {agg['DIST_m']:+.2f} m  "
             f"({timings[name]['total_s']:.1f} s)")
     result["meta"] = {
-        "git": git_revision(), "config": _jsonable(asdict(cfg)), "seed": seed, "versions": versions(),
+        "git": git_revision(), "config": plain(asdict(cfg)), "seed": seed, "versions": versions(),
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"), "timings": timings,
         "data": dataset.source if hasattr(dataset, "source") else "", "synthetic": bool(dataset.synthetic),
     }
@@ -170,14 +171,6 @@ def save_rollout(path: Path, rec: Recording, k: int, scene, cfg) -> None:
     for key, arr in rec.observations.items():
         data[f"obs_{key}"] = arr[k]
     np.savez_compressed(path, **data)
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    return x
 
 
 def format_table(result: dict) -> str:

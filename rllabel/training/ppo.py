@@ -26,6 +26,7 @@ from torchrl.collectors import Collector
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
+from rllabel._util import plain
 from rllabel.envs import config_for, make_env, split_indices
 from rllabel.errors import RLLabelError
 from rllabel.evaluation.quick import run_quick
@@ -108,7 +109,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
         env.world.rng.bit_generator.state = json.loads(saved["np_rng"])
         log(f"resumed from {ckpt_path} at step {state['step']:,} (iteration {state['iteration']})")
     with open(out / "config.json", "w") as f:
-        json.dump({"dataset": dataset.name, "train": _plain(asdict(cfg)), "env": _plain(asdict(env_cfg))}, f, indent=1)
+        json.dump({"dataset": dataset.name, "train": plain(asdict(cfg)), "env": plain(asdict(env_cfg))}, f, indent=1)
 
     def save_state():
         atomic_save({
@@ -211,6 +212,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                 if val["objective"] < state["best"]:
                     state["best"] = val["objective"]
                     atomic_save(policy_state(actor, dims, cfg.model, dataset.name, {
+                        "critic": critic.state_dict(),
                         "train": {"step": state["step"], "iteration": state["iteration"], "seed": cfg.seed,
                                   "wall_s": state["wall_s"], "val": val}}), out / BEST_FILE)
             if writer is None:
@@ -250,11 +252,3 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
     with open(out / "summary.json", "w") as f:
         json.dump(summary, f, indent=1)
     return summary
-
-
-def _plain(x):
-    if isinstance(x, dict):
-        return {k: _plain(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_plain(v) for v in x]
-    return x

@@ -111,3 +111,44 @@ def test_a_short_run_learns_to_cut_occlusion(tmp_path):
 
     rand = run_quick(make_world([ds.scenes[i] for i in (0, 1, 2, 3)], "court", env_cfg), Random(), np.arange(4))
     assert learned["OCC"].mean() <= 0.7 * rand["OCC"].mean(), (learned["OCC"].mean(), rand["OCC"].mean())
+
+
+def test_value_heatmap_from_a_trained_checkpoint(tmp_path):
+    from rllabel.evaluation.heatmap import save_heatmap_png, value_heatmap
+
+    ds = crowd()
+    train(ds, _tiny(), tmp_path, progress=False, tensorboard=False)
+    hm = value_heatmap(str(tmp_path / "best.pt"), ds, env_config("nba"), scene=0, label=1, step=3, grid=6)
+    assert hm["values"].shape == (6, 6) and np.isfinite(hm["values"]).all()
+    assert hm["values"].std() > 0  # different actions, different values
+    save_heatmap_png(hm, str(tmp_path / "h.png"))
+    assert (tmp_path / "h.png").stat().st_size > 1000
+    from rllabel.errors import RLLabelError
+
+    with pytest.raises(RLLabelError, match="outside"):
+        value_heatmap(str(tmp_path / "best.pt"), ds, env_config("nba"), scene=0, label=1, step=10_000, grid=4)
+
+
+def test_ctrl_c_saves_a_checkpoint_and_resume_continues(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "rllabel.cli", "train", "--dataset", "synthetic-court", "--total-steps", "100000000",
+           "--num-envs", "2", "--horizon", "10", "--minibatch", "256", "--embed", "16", "--hidden", "32",
+           "--eval-every", "1000", "--out", str(out), "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while not (out / "checkpoint.pt").exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 0, stderr[-2000:]
+    assert "interrupted: checkpoint saved" in stderr and "Traceback" not in stderr
+    step = torch.load(out / "checkpoint.pt", weights_only=True)["step"]
+    assert step > 0
+    resumed = subprocess.run(cmd[:cmd.index("--total-steps") + 1] + [str(step + 100)] + cmd[cmd.index("--total-steps") + 2:-3]
+                             + ["--resume", str(out), "--no-progress"], capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    assert f"resumed from {out / 'checkpoint.pt'} at step {step:,}" in resumed.stderr
+    assert torch.load(out / "checkpoint.pt", weights_only=True)["step"] > step
