@@ -72,13 +72,15 @@ def cmd_train(args) -> None:
     overrides = {k: v for k, v in {
         "total_steps": args.total_steps, "num_envs": args.num_envs, "horizon": args.horizon,
         "warm_start_steps": args.warm_start, "eval_every": args.eval_every, "minibatch": args.minibatch,
-        "epochs": args.epochs, "lr": args.lr,
+        "epochs": args.epochs, "lr": args.lr, "residual": True if args.residual else None,
     }.items() if v is not None}
     if args.yaw is not None:
         overrides["yaw_range"] = (-args.yaw, args.yaw)
     cfg = train_config("stu" if ds.kind == "campus" else "nba", args.preset, seed=args.seed, **overrides)
     if args.embed or args.hidden:
         cfg = replace(cfg, model=replace(cfg.model, embed=args.embed or cfg.model.embed, hidden=args.hidden or cfg.model.hidden))
+    if args.init_log_std is not None:
+        cfg = replace(cfg, model=replace(cfg.model, init_log_std=args.init_log_std))
     if args.resume:
         import json
         from pathlib import Path
@@ -174,6 +176,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--embed", type=int, default=None, help="encoder embedding width (authors: 128)")
     tr.add_argument("--hidden", type=int, default=None, help="MLP width (authors: 256)")
     tr.add_argument("--yaw", type=float, default=None, help="train with head yaw drawn from [-YAW, YAW] degrees")
+    tr.add_argument("--residual", action="store_true",
+                    help="rllabel's residual variant: learn corrections to the tuned force baseline's actions")
+    tr.add_argument("--init-log-std", type=float, default=None, help="initial policy log std (before tanh)")
     tr.add_argument("--no-progress", action="store_true", help="no live progress bar (logs still written)")
     tr.set_defaults(func=cmd_train)
 

@@ -89,10 +89,20 @@ class ForceBaseline:
         self._v_des = np.zeros((num_envs, num_slots, 2))
 
     def __call__(self, obs, view: SceneView) -> np.ndarray:
-        cfg, lay = self.config, self.config.layout
         b, m, _ = view.offsets.shape
         if self._v_des is None or self._v_des.shape[:2] != (b, m):
             self.reset(b, m)
+        action, self._v_des = self.propose(view, self._v_des)
+        return action
+
+    def propose(self, view: SceneView, prev_v_des: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Actions [B, M, 2] and the new desired velocities, from the state and the previous desired velocities.
+
+        Pure (no state kept), so that an environment can evaluate the force proposal for some environments
+        without advancing the others (the residual policy's observation uses it).
+        """
+        cfg, lay = self.config, self.config.layout
+        b, m, _ = view.offsets.shape
         w = self.weights.as_arrays(b)
         pres = view.present
         cam = view.camera
@@ -145,16 +155,15 @@ class ForceBaseline:
         world -= w["anchor"] * view.offsets
         v_des = np.clip(w["gain"] * world / w["max_speed"], -1.0, 1.0) * w["max_speed"]
         s = w["smoothing"]
-        v_des = s * self._v_des + (1 - s) * v_des
+        v_des = s * prev_v_des + (1 - s) * v_des
         v_des = np.where(pres[..., None], v_des, 0.0)
-        self._v_des = v_des
         # The velocity the label will have after one decision of drag if nothing is done, and the
         # impulse that brings it to the desired velocity instead.
         decay = 1.0 / (1.0 + lay.drag * lay.physics_dt)
         coast = view.rel_vel * decay ** cfg.physics_steps_per_decision
         action = (v_des - coast) / cfg.move_unit
         action = np.where(np.abs(action) < w["deadband"], 0.0, action)
-        return np.clip(action, -1.0, 1.0)
+        return np.clip(action, -1.0, 1.0), v_des
 
     @staticmethod
     def _tangent_to_world(cam, lab3: np.ndarray, f_tan: np.ndarray, eps: float = 0.05) -> np.ndarray:

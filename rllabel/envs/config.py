@@ -70,6 +70,10 @@ class LabelEnvConfig:
     """Head yaw (degrees) drawn uniformly per episode; (0, 0) = the authors' fixed viewpoint."""
     pitch_range: tuple[float, float] = (45.0, 45.0)
     """Head pitch downwards (degrees) drawn uniformly per episode."""
+    residual_force: str | None = None
+    """rllabel's residual variant (not the paper's): 'nba' or 'stu' makes every action a correction added
+    to that data set's tuned force baseline, whose proposal is appended to each label's own observation.
+    None (default) = the paper's setting, actions are the velocity changes themselves."""
 
     @property
     def decision_dt(self) -> float:

@@ -53,7 +53,7 @@ class LabelPlacementEnv(EnvBase):
             agents=Composite(
                 observation=Composite(
                     {
-                        "own": Unbounded(shape=(b, m, stack * SELF_DIM)),
+                        "own": Unbounded(shape=(b, m, self.world.own_dim)),
                         "neighbours": Unbounded(shape=(b, m, k, NEIGHBOUR_DIM)),
                         "neighbour_mask": Binary(shape=(b, m, k), dtype=torch.bool),
                     },

@@ -115,6 +115,13 @@ class LabelWorld:
         self.history = np.zeros((b, m, config.observation.frame_stack, SELF_DIM))
         self.obs: Observation | None = None
         self.last: Samples | None = None
+        self.force = None
+        if config.residual_force:
+            from rllabel.baselines.force import TUNED, ForceBaseline
+
+            self.force = ForceBaseline(config, TUNED[config.residual_force])
+            self.force_v_des = np.zeros((b, m, 2))
+            self.force_action = np.zeros((b, m, 2))
         self._num_controlled = config.num_controlled
         # numpy releases the GIL inside its array loops, so the geometry of separate environments runs
         # in parallel threads (measured 2.3x on the 2-core machine for the occlusion rays).
@@ -153,6 +160,11 @@ class LabelWorld:
         bank = self.bank
         idx = (s[:, None], ks) if np.ndim(ks) == 2 else (s, ks)
         return bank.positions[idx], bank.velocities[idx], bank.present[idx], bank.occupant[idx]
+
+    @property
+    def own_dim(self) -> int:
+        """Length of each label's own observation vector (the stacked self vectors, + the force proposal)."""
+        return self.config.observation.frame_stack * SELF_DIM + (2 if self.force is not None else 0)
 
     def controlled_mask(self, present: np.ndarray) -> np.ndarray:
         n = self._num_controlled
@@ -212,11 +224,27 @@ class LabelWorld:
                 self.history[fresh] = self_feat[fresh][:, None, :]
             else:  # env ids that were reset
                 self.history[fresh] = self_feat[fresh][:, :, None, :]
-        self.obs = Observation(
-            self.history.reshape(self.num_envs, self.num_slots, -1).copy(), neigh, nmask,
-            self.controlled_mask(pres), pres,
-        )
+        own = self.history.reshape(self.num_envs, self.num_slots, -1)
+        if self.force is not None:
+            own = np.concatenate([own, self._force_proposal(fresh, advance)], -1)
+        self.obs = Observation(own.copy(), neigh, nmask, self.controlled_mask(pres), pres)
         return self.obs
+
+    def _force_proposal(self, fresh, advance: bool) -> np.ndarray:
+        """The tuned force baseline's action for every label now (residual variant only).
+
+        Its smoothing state advances once per decision (``advance``); environments just reset start from
+        a zero state and the others keep theirs.
+        """
+        if fresh is not None and np.asarray(fresh).dtype != bool:
+            self.force_v_des[np.asarray(fresh)] = 0.0
+        action, v_des = self.force.propose(self.view(), self.force_v_des)
+        if advance:
+            self.force_v_des, self.force_action = v_des, action
+        elif fresh is not None and np.asarray(fresh).dtype != bool:
+            ids = np.asarray(fresh)
+            self.force_v_des[ids], self.force_action[ids] = v_des[ids], action[ids]
+        return self.force_action
 
     # --- one decision ----------------------------------------------------------------------------------
     def step(self, actions: np.ndarray) -> StepResult:
@@ -226,6 +254,8 @@ class LabelWorld:
         nsub = cfg.physics_steps_per_decision
         controlled = self.obs.agent_mask
         a = np.clip(np.nan_to_num(np.asarray(actions, float), nan=0.0), -1.0, 1.0)
+        if self.force is not None:  # residual variant: the action corrects the force proposal
+            a = np.clip(self.force_action + a, -1.0, 1.0)
         moved = (np.abs(a) >= cfg.no_move_threshold) & controlled[..., None]
         delta_v = np.where(moved, a * cfg.move_unit, 0.0)
         force = np.zeros((self.num_envs, nsub, self.num_slots, 2))

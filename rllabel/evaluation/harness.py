@@ -14,7 +14,7 @@ import os
 import platform
 import subprocess
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -117,7 +117,8 @@ def evaluate(dataset, split: str, methods: list[tuple[str, str, str | None]], ou
     for name, kind, ckpt in methods:
         policy = make_policy(kind, cfg, dataset.name, ckpt)
         t0 = time.perf_counter()
-        world = make_world(scenes, dataset.kind, cfg, seed=seed)
+        method_cfg = replace(cfg, **getattr(policy, "env_overrides", {}))
+        world = make_world(scenes, dataset.kind, method_cfg, seed=seed)
         rec = record(world, policy, keep_observations=(kind == "rl"))
         t_sim = time.perf_counter() - t0
         per = []

@@ -130,9 +130,11 @@ class LearnedPolicy:
     control_period = 5
     square_half = None
 
-    def __init__(self, actor, name: str = "rl"):
+    def __init__(self, actor, name: str = "rl", residual_force: str | None = None):
         self.actor = actor.eval()
         self.name = name
+        self.env_overrides = {"residual_force": residual_force} if residual_force else {}
+        """Environment settings the policy was trained with and must be evaluated with."""
 
     def reset(self, num_envs: int, num_slots: int) -> None:
         pass
@@ -155,10 +157,11 @@ class LearnedPolicy:
 def load_policy(path, env_config=None, name: str = "rl") -> LearnedPolicy:
     state = load_checkpoint(path)
     actor, dims, _ = actor_from_state(state, path)
+    residual = state.get("residual_force") or None
     if env_config is not None:
         from rllabel.envs.observations import NEIGHBOUR_DIM, SELF_DIM
 
-        expect = (env_config.observation.frame_stack * SELF_DIM, NEIGHBOUR_DIM, 2)
+        expect = (env_config.observation.frame_stack * SELF_DIM + (2 if residual else 0), NEIGHBOUR_DIM, 2)
         if tuple(dims) != expect:
             raise RLLabelError(f"checkpoint {path} expects observations {dims}, this configuration gives {expect}")
-    return LearnedPolicy(actor, name)
+    return LearnedPolicy(actor, name, residual)

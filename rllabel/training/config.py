@@ -46,6 +46,8 @@ class TrainConfig:
     """Policy log standard deviation (before tanh) when PPO starts from the imitated policy."""
     eval_every: int = 5
     """Iterations between validation evaluations (full validation scenes, deterministic actions)."""
+    residual: bool = False
+    """Train the residual variant: actions correct the tuned force baseline (see LabelEnvConfig.residual_force)."""
     seed: int = 0
     model: ModelConfig = field(default_factory=ModelConfig)
     yaw_range: tuple[float, float] = (0.0, 0.0)

@@ -80,7 +80,8 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
-    env_cfg = config_for(dataset, yaw_range=cfg.yaw_range, pitch_range=cfg.pitch_range)
+    residual = ("stu" if dataset.kind == "campus" else "nba") if cfg.residual else None
+    env_cfg = config_for(dataset, yaw_range=cfg.yaw_range, pitch_range=cfg.pitch_range, residual_force=residual)
     val_ids = split_indices(dataset, "val")
     env = make_env(dataset, "train", num_envs=cfg.num_envs, seed=cfg.seed, config=env_cfg)
     dims = dims_from_env(env)
@@ -127,7 +128,8 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                                          seed=cfg.seed, log=log)
         with torch.no_grad():  # explore around the imitated policy, not away from it
             actor.module[0].module.log_std.fill_(cfg.warm_start_log_std)
-        atomic_save(policy_state(actor, dims, cfg.model, dataset.name, {"train": {"step": 0, "warm_start": True}}),
+        atomic_save(policy_state(actor, dims, cfg.model, dataset.name, {"train": {"step": 0, "warm_start": True},
+                                                                          "residual_force": residual or ""}),
                     out / "warm_start.pt")
     env.world.num_controlled = controlled_at(cfg, state["step"] / cfg.total_steps)
     frames = cfg.num_envs * cfg.horizon
@@ -212,7 +214,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                 if val["objective"] < state["best"]:
                     state["best"] = val["objective"]
                     atomic_save(policy_state(actor, dims, cfg.model, dataset.name, {
-                        "critic": critic.state_dict(),
+                        "critic": critic.state_dict(), "residual_force": residual or "",
                         "train": {"step": state["step"], "iteration": state["iteration"], "seed": cfg.seed,
                                   "wall_s": state["wall_s"], "val": val}}), out / BEST_FILE)
             if writer is None:

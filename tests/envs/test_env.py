@@ -153,3 +153,28 @@ def test_observation_features_of_a_simple_scene():
     # The other label is to the right of label 0 (u increases).
     lab = neigh[0, neigh[0, :, 0] == 0][0]
     assert lab[1] > 0
+
+
+def test_residual_variant_with_zero_correction_is_the_force_baseline():
+    from rllabel.baselines.force import TUNED, ForceBaseline
+    from rllabel.evaluation.quick import run_quick
+    from rllabel.evaluation.rollout import make_world
+
+    scenes = [line_scene(4, spacing=0.8, seed=s) for s in range(2)]
+
+    class Zero:
+        output, control_period, square_half, name = "action", 5, None, "zero"
+
+        def reset(self, b, m):
+            pass
+
+        def __call__(self, obs, view):
+            return np.zeros(view.offsets.shape)
+
+    res = run_quick(make_world(scenes, "court", env_config("nba", residual_force="nba")), Zero(), [0, 1])
+    base = run_quick(make_world(scenes, "court", env_config("nba")), ForceBaseline(env_config("nba"), TUNED["nba"]), [0, 1])
+    np.testing.assert_allclose(res["OCC"], base["OCC"])
+    np.testing.assert_allclose(res["DIST_m"], base["DIST_m"])
+    env = LabelPlacementEnv(scenes, "court", env_config("nba", residual_force="nba"), num_envs=2)
+    check_env_specs(env)
+    assert env.observation_spec["agents", "observation", "own"].shape[-1] == 56
