@@ -73,3 +73,218 @@ def format_env(result: dict) -> str:
         f"physics_steps_per_s: {result['physics_steps_per_s']:.0f}",
         f"label_decisions_per_s: {result['label_decisions_per_s']:.0f}",
     ])
+
+
+# --- bench policy ---------------------------------------------------------------------------------------------
+POLICY_SWEEP = (10, 20, 50, 100, 200)
+ONNX_REFERENCE_LABELS = 20
+"""``bench policy`` always measures onnxruntime at this many labels (its last line, CONTRACTS.md)."""
+
+
+class _TimedPolicy:
+    """Wraps a policy callable: records each call's wall time and, optionally, its inputs."""
+
+    def __init__(self, fn, keep_inputs: bool = False):
+        self.fn, self.keep_inputs = fn, keep_inputs
+        self.config = getattr(fn, "config", None)
+        self.times: list[float] = []
+        self.inputs: list[tuple] = []
+
+    def __call__(self, own, neighbours, mask):
+        t0 = time.perf_counter()
+        out = self.fn(own, neighbours, mask)
+        self.times.append(time.perf_counter() - t0)
+        if self.keep_inputs:
+            self.inputs.append((own, neighbours, mask))
+        return out
+
+
+def _stats_ms(seconds) -> dict:
+    a = np.asarray(seconds, float) * 1e3
+    return {"median": float(np.median(a)), "p99": float(np.percentile(a, 99)), "mean": float(a.mean()), "n": int(a.size)}
+
+
+def _timed(fn, args_list) -> list[float]:
+    out = []
+    for args in args_list:
+        t0 = time.perf_counter()
+        fn(*args)
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def _bench_scene(n: int, decisions: int, seed: int, cfg):
+    """Physics-rate object tracks of a synthetic court scene with ``n`` objects, long enough for ``decisions``."""
+    from rllabel.data.scenes import SCENE_DT, SCENE_FRAMES
+    from rllabel.data.synthetic import synthetic_scene
+    from rllabel.envs.scene_bank import make_bank
+
+    steps = cfg.physics_steps_per_decision
+    rows = max(SCENE_FRAMES, int(np.ceil(decisions * steps / cfg.physics_steps_per_row)) + 3)
+    sc = synthetic_scene(n, num_frames=rows, seed=seed, dt=SCENE_DT)
+    bank = make_bank([sc], cfg.layout.physics_dt, steps, cfg.physics_steps_per_row, cfg.interpolate_objects)
+    return bank.positions[0], bank.velocities[0]
+
+
+def bench_policy(checkpoint=None, labels=POLICY_SWEEP, decisions: int = 100, warmup: int = 5, seed: int = 0,
+                 log=None) -> dict:
+    """Per-frame latency of the learned policy (torch and onnxruntime) and of both force baselines.
+
+    One core (``torch.set_num_threads(1)``, onnxruntime with one intra-op thread), synthetic court scenes
+    with ``labels`` objects (the data sets have at most ~20 at once). Per label count:
+
+    * ``rl_onnx``: onnxruntime inference of one decision (the policy call inside the placer);
+    * ``placer_frame``: the whole :class:`rllabel.runtime.LabelPlacer` frame on which a decision falls
+      (input checks, K-nearest-neighbour search and observation, inference, 5 physics steps of dynamics);
+    * ``placer_90hz``: the mean cost of a frame at 90 Hz (one in nine frames carries a decision);
+    * ``rl_torch``: the TorchRL actor as the evaluation runs it (TensorDict, deterministic mode), and
+      ``rl_torch_net`` the bare network, both on the same observations as onnxruntime;
+    * ``force``: :class:`~rllabel.baselines.force.ForceBaseline` with the TUNED weights, one decision;
+    * ``force_published``: one call of the authors' per-physics-step Force (it runs 5 times per decision).
+
+    Without ``checkpoint``, ``policies/nba.pt`` is used if present, else a randomly initialised actor of the
+    default (authors') size: the cost depends on the architecture, not the weights.
+    """
+    import tempfile
+    from pathlib import Path
+
+    from rllabel.baselines.force import TUNED, ForceBaseline
+    from rllabel.baselines.force_published import ForcePublished
+    from rllabel.envs.world import SceneView
+    from rllabel.export import export_onnx, torch_actions
+    from rllabel.geometry.camera import Camera
+    from rllabel.models.policy import ModelConfig, actor_from_state, load_checkpoint, make_actor, policy_state
+    from rllabel.runtime import LabelPlacer, OnnxPolicy
+
+    log = log or (lambda s: None)
+    labels = tuple(int(n) for n in labels)
+    if not labels or min(labels) < 1:
+        from rllabel.errors import RLLabelError
+
+        raise RLLabelError(f"--labels needs positive label counts, got {labels}")
+    old_threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    tmp = tempfile.TemporaryDirectory()
+    try:
+        shipped = Path(__file__).resolve().parents[1] / "policies" / "nba.pt"
+        if checkpoint is None and shipped.is_file():
+            checkpoint = str(shipped)
+        if checkpoint is None:
+            dims, mcfg = (54, 13, 2), ModelConfig()
+            ckpt = Path(tmp.name) / "random.pt"
+            torch.save(policy_state(make_actor(*dims, mcfg), dims, mcfg, "nba"), ckpt)
+            policy_name = "random-init actor, default size (timing depends on the architecture only)"
+        else:
+            ckpt, policy_name = Path(checkpoint), str(checkpoint)
+        onnx_path = Path(tmp.name) / "policy.onnx"
+        exported = export_onnx(ckpt, onnx_path)
+        actor, dims, mcfg = actor_from_state(load_checkpoint(ckpt), ckpt)
+        actor.eval()
+        net = actor.module[0].module
+        onnx_policy = OnnxPolicy(onnx_path, threads=1)
+        cfg = onnx_policy.config
+        trained_on = onnx_policy.metadata.get("dataset", "nba")
+        force = ForceBaseline(cfg, TUNED["stu" if trained_on == "stu" or "campus" in trained_on else "nba"])
+        force_pub = ForcePublished(cfg.layout)
+        cam = Camera.default(1)
+        sweep = list(labels) + ([ONNX_REFERENCE_LABELS] if ONNX_REFERENCE_LABELS not in labels else [])
+        rows = []
+        total = decisions + warmup
+        for n in sweep:
+            pos, vel = _bench_scene(n, total + 1, seed, cfg)
+            ids = np.arange(n)
+            step = cfg.physics_steps_per_decision
+            # The placer at 10 Hz: every frame carries one decision (the worst frames of an app).
+            timed = _TimedPolicy(onnx_policy, keep_inputs=True)
+            placer = LabelPlacer(timed, config=cfg)
+            frame = []
+            for d in range(total):
+                k = d * step
+                t0 = time.perf_counter()
+                placer.update(ids, pos[k], vel[k], dt=cfg.decision_dt)
+                frame.append(time.perf_counter() - t0)
+            inputs = timed.inputs[warmup:]
+            # 90 Hz frames over (up to) 2 s: the amortised cost an app pays per rendered frame.
+            placer90 = LabelPlacer(onnx_policy, config=cfg)
+            f90 = []
+            t_app, n90 = 0.0, min(180, int(total * cfg.decision_dt * 90))
+            for _ in range(n90):
+                k = min(int(t_app / cfg.layout.physics_dt + 1e-9), pos.shape[0] - 1)
+                t0 = time.perf_counter()
+                placer90.update(ids, pos[k], vel[k], dt=1 / 90)
+                f90.append(time.perf_counter() - t0)
+                t_app += 1 / 90
+
+            def net_call(own, neigh, mask):
+                with torch.no_grad():
+                    loc, _ = net(torch.from_numpy(own), torch.from_numpy(neigh), torch.from_numpy(mask))
+                    return torch.tanh(loc).numpy()
+
+            _timed(net_call, inputs[:warmup])
+            t_net = _timed(net_call, inputs)
+            _timed(lambda *a: torch_actions(actor, *a), inputs[:warmup])
+            t_torch = _timed(lambda *a: torch_actions(actor, *a), inputs)
+            rng = np.random.default_rng(seed)
+            views = []
+            for d in range(total):
+                k = d * step
+                off = rng.uniform(-0.5, 0.5, (1, n, 2))
+                views.append((None, SceneView(cam, pos[k][None], vel[k][None], np.ones((1, n), bool), off,
+                                              np.zeros((1, n, 2)), np.ones((1, n), bool))))
+            force.reset(1, n)
+            t_force = _timed(force, views)[warmup:]
+            t_pub = _timed(force_pub, views)[warmup:]
+            row = {
+                "labels": n,
+                "rl_torch_ms": _stats_ms(t_torch), "rl_torch_net_ms": _stats_ms(t_net),
+                "rl_onnx_ms": _stats_ms(timed.times[warmup:]),
+                "placer_frame_ms": _stats_ms(frame[warmup:]), "placer_90hz_ms": _stats_ms(f90),
+                "force_ms": _stats_ms(t_force), "force_published_ms": _stats_ms(t_pub),
+                "in_sweep": n in labels,
+            }
+            row["rl_onnx_us_per_label"] = 1e3 * row["rl_onnx_ms"]["median"] / n
+            rows.append(row)
+            log(f"labels {n}: onnx {row['rl_onnx_ms']['median']:.3f} ms, frame {row['placer_frame_ms']['median']:.3f} ms")
+        ref = next(r for r in rows if r["labels"] == ONNX_REFERENCE_LABELS)
+        return {
+            "benchmark": "policy", "policy": policy_name, "model": {"dims": list(dims), "embed": mcfg.embed,
+                                                                     "hidden": mcfg.hidden, "heads": mcfg.heads},
+            "parity_max_abs_diff": exported["max_abs_diff"], "num_neighbours": cfg.observation.num_neighbours,
+            "decisions": decisions, "warmup": warmup, "threads": 1, "labels": list(labels),
+            "rows": [r for r in rows if r["in_sweep"]],
+            "onnx_ms_per_frame_20": ref["rl_onnx_ms"]["median"],
+            "placer_frame_ms_20": ref["placer_frame_ms"]["median"],
+            "versions": _versions(), "cpu_count": os.cpu_count(), "machine": platform.machine(),
+        }
+    finally:
+        torch.set_num_threads(old_threads)
+        tmp.cleanup()
+
+
+def _versions() -> dict:
+    import onnxruntime
+
+    return {"torch": torch.__version__, "onnxruntime": onnxruntime.__version__, "numpy": np.__version__}
+
+
+def format_policy(result: dict) -> str:
+    """The latency table (median / p99 ms per frame, one core), ending with ``onnx_ms_per_frame_20``."""
+    cols = [("rl_torch_ms", "RL torch (TorchRL)"), ("rl_torch_net_ms", "RL torch (net)"),
+            ("rl_onnx_ms", "RL onnxruntime"), ("placer_frame_ms", "placer decision frame"),
+            ("force_ms", "force (tuned)"), ("force_published_ms", "force-published")]
+    lines = [f"policy: {result['policy']}",
+             f"one core; {result['decisions']} decisions per size; K = {result['num_neighbours']} neighbours; "
+             "median / p99 in ms per frame",
+             "| labels | " + " | ".join(c[1] for c in cols) + " | placer @90 Hz (mean) | onnx us/label |",
+             "|---" * (len(cols) + 3) + "|"]
+    for r in result["rows"]:
+        cells = [f"{r[k]['median']:.3f} / {r[k]['p99']:.3f}" for k, _ in cols]
+        lines.append(f"| {r['labels']} | " + " | ".join(cells)
+                     + f" | {r['placer_90hz_ms']['mean']:.3f} | {r['rl_onnx_us_per_label']:.1f} |")
+    lines += [
+        "placer decision frame = the whole LabelPlacer.update of a frame with a decision (neighbour search, "
+        "observation, onnxruntime, dynamics); force-published runs every physics step (5 calls per decision).",
+        f"parity_max_abs_diff: {result['parity_max_abs_diff']:.3g}",
+        f"onnx_ms_per_frame_20: {result['onnx_ms_per_frame_20']:.4f}",
+    ]
+    return "\n".join(lines)

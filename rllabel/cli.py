@@ -41,8 +41,30 @@ def cmd_bench(args) -> None:
         result = bench.bench_env(ds, num_envs=args.num_envs, decisions=args.decisions, seed=args.seed)
         bench.write_json(result, args.json)
         print(bench.format_env(result))
+    elif args.what == "policy":
+        labels = bench.POLICY_SWEEP if args.labels is None else _int_list(args.labels, "--labels")
+        result = bench.bench_policy(args.checkpoint, labels, decisions=args.decisions, seed=args.seed,
+                                    log=lambda s: print(s, file=sys.stderr))
+        bench.write_json(result, args.json)
+        print(bench.format_policy(result))
     else:
         raise RLLabelError(f"'rllabel bench {args.what}' is not available yet; try 'rllabel bench env'")
+
+
+def _int_list(text: str, flag: str) -> list[int]:
+    try:
+        return [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise RLLabelError(f"{flag} takes comma-separated integers, got {text!r}") from None
+
+
+def cmd_export(args) -> None:
+    """Write the deterministic actor as one ONNX file and check it against torch (exit 2 if it differs)."""
+    from rllabel.export import export_onnx
+
+    result = export_onnx(args.checkpoint, args.out, dataset=args.dataset, log=print)
+    print(f"wrote {result['path']} ({result['bytes'] / 1024:.0f} KiB; inputs own [N, {result['dims'][0]}], "
+          f"neighbours [N, K, {result['dims'][1]}], neighbour_mask [N, K]; output action [N, 2])")
 
 
 def cmd_eval(args) -> None:
@@ -73,6 +95,7 @@ def cmd_train(args) -> None:
         "total_steps": args.total_steps, "num_envs": args.num_envs, "horizon": args.horizon,
         "warm_start_steps": args.warm_start, "eval_every": args.eval_every, "minibatch": args.minibatch,
         "epochs": args.epochs, "lr": args.lr, "residual": True if args.residual else None,
+        "curriculum": ((0.0, 10 ** 6),) if args.no_curriculum else None,
     }.items() if v is not None}
     if args.yaw is not None:
         overrides["yaw_range"] = (-args.yaw, args.yaw)
@@ -179,6 +202,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--residual", action="store_true",
                     help="rllabel's residual variant: learn corrections to the tuned force baseline's actions")
     tr.add_argument("--init-log-std", type=float, default=None, help="initial policy log std (before tanh)")
+    tr.add_argument("--no-curriculum", action="store_true", help="control every label from the start")
     tr.add_argument("--no-progress", action="store_true", help="no live progress bar (logs still written)")
     tr.set_defaults(func=cmd_train)
 
@@ -204,7 +228,15 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--seed", type=int, default=0)
     bench.add_argument("--labels", default=None, help="comma-separated label counts to sweep")
     bench.add_argument("--json", default=None, help="also write the result to this JSON file")
+    bench.add_argument("--checkpoint", default=None, help="bench policy: the policy to time (default policies/nba.pt or a random actor)")
     bench.set_defaults(func=cmd_bench)
+
+    ex = sub.add_parser("export", help="export a policy checkpoint to one ONNX file for rllabel.runtime")
+    ex.add_argument("--checkpoint", required=True, help="policy checkpoint (.pt) written by rllabel train")
+    ex.add_argument("--out", required=True, help="ONNX file to write, e.g. policy.onnx")
+    ex.add_argument("--dataset", default=None, choices=["nba", "stu"],
+                    help="task settings to store (default: from the checkpoint's training data set)")
+    ex.set_defaults(func=cmd_export)
     return p
 
 

@@ -16,7 +16,9 @@ Why the graph is written from an explicit re-implementation of the encoder rathe
 bakes the batch size into reshapes, which breaks the dynamic N axis. :class:`DeterministicActor` does the
 same arithmetic with plain matrix products on the *same* parameters, and the export is only accepted after
 a parity check against the real TorchRL actor (deterministic exploration) on random inputs of several N
-and K: the largest absolute difference must be at most :data:`PARITY_TOL`.
+and K: the largest absolute difference must be at most :data:`PARITY_TOL`. The graph is traced by the
+TorchScript-based exporter (``dynamo=False``, opset 17): it handles this plain graph in about a second and
+needs no ``onnxscript``; opset 17 has ``LayerNormalization`` as one node.
 """
 
 from __future__ import annotations

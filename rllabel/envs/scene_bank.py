@@ -4,6 +4,10 @@ Why slots: students enter and leave, so a 15 s campus scene may contain 40 diffe
 than ~20 at once. Packing objects whose presence intervals do not overlap into the same slot (greedy interval
 colouring, with a one-row gap so the slot is seen empty in between) lets every scene of a batch share one
 MuJoCo model padded to the largest *simultaneous* count, not the largest total.
+
+A slot is only reused after it has stood empty for ``SLOT_GAP_ROWS`` rows (0.12 s at 25 Hz): longer than
+one 0.1 s decision, so some decision boundary always sees it empty and resets its label before the next
+object arrives (a label never inherits the previous occupant's offset).
 """
 
 from __future__ import annotations
@@ -15,9 +19,11 @@ import numpy as np
 from rllabel.data.trajectories import Trajectories
 from rllabel.errors import RLLabelError
 
+SLOT_GAP_ROWS = 3
+
 
 def pack_slots(traj: Trajectories) -> np.ndarray:
-    """Slot of each object [N] such that objects sharing a slot are never present within a row of each other."""
+    """Slot of each object [N] such that objects sharing a slot are separated by ``SLOT_GAP_ROWS`` empty rows."""
     pres = traj.present
     first = np.argmax(pres, axis=0)
     last = pres.shape[0] - 1 - np.argmax(pres[::-1], axis=0)
@@ -25,7 +31,7 @@ def pack_slots(traj: Trajectories) -> np.ndarray:
     slot = np.empty(traj.num_objects, np.int64)
     for obj in np.argsort(first, kind="stable"):
         for s, end in enumerate(free_after):
-            if first[obj] >= end + 2:
+            if first[obj] > end + SLOT_GAP_ROWS:
                 slot[obj] = s
                 free_after[s] = last[obj]
                 break

@@ -24,10 +24,22 @@ _WEBXR_TO_MJ = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 """MuJoCo = A @ WebXR for points and directions."""
 
 
+def _vec3(v) -> np.ndarray:
+    """Points [..., 3] as floats; an empty input (no objects) is [0, 3]."""
+    try:
+        a = np.asarray(v, float)
+    except (TypeError, ValueError):
+        raise PlacerInputError("points must be numeric, shape (..., 3)") from None
+    if a.size == 0:
+        return np.zeros((0, 3))
+    if a.shape[-1] != 3:
+        raise PlacerInputError(f"points must have 3 coordinates (shape (..., 3)), got shape {a.shape}")
+    return a
+
+
 def unity_to_mujoco(v) -> np.ndarray:
     """Unity points or vectors [..., 3] (x, y up, z) -> MuJoCo (x, y, z up); its own inverse."""
-    v = np.asarray(v, float)
-    return v[..., [0, 2, 1]]
+    return _vec3(v)[..., [0, 2, 1]]
 
 
 mujoco_to_unity = unity_to_mujoco
@@ -35,12 +47,12 @@ mujoco_to_unity = unity_to_mujoco
 
 def webxr_to_mujoco(v) -> np.ndarray:
     """WebXR points or vectors [..., 3] (x, y up, z towards the viewer) -> MuJoCo."""
-    return np.asarray(v, float) @ _WEBXR_TO_MJ.T
+    return _vec3(v) @ _WEBXR_TO_MJ.T
 
 
 def mujoco_to_webxr(v) -> np.ndarray:
     """MuJoCo points or vectors [..., 3] -> WebXR."""
-    return np.asarray(v, float) @ _WEBXR_TO_MJ
+    return _vec3(v) @ _WEBXR_TO_MJ
 
 
 def camera_from_unity(position, right, up, forward) -> tuple[np.ndarray, np.ndarray]:

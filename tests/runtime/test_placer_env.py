@@ -1,0 +1,59 @@
+"""``LabelPlacer`` reproduces the MuJoCo environment's label trajectories (CONTRACTS: within 1 mm)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rllabel.runtime import LabelPlacer
+
+from runtime_helpers import replay
+
+TOL_M = 1e-3
+
+
+def test_nba_scene_whole_episode(nba_rollout, tiny_onnx):
+    """Fed the environment's sampling (one frame per 0.02 s physics step), for the whole 15 s scene."""
+    world, rec = nba_rollout
+    steps = int(rec.steps[0])
+    assert steps * world.config.layout.physics_dt >= 14.9
+    # The tiny policy moves labels a lot: edges of the square are reached, so the clamp is exercised.
+    off = rec.offsets[0, :steps]
+    assert np.abs(off).max() >= world.config.layout.square_half - 1e-9
+    assert np.abs(np.diff(off, axis=0)).sum() > 10.0  # metres of label motion
+    dev = replay(LabelPlacer(tiny_onnx), world, rec)
+    print(f"LabelPlacer vs environment, NBA scene 0, 50 Hz frames: max deviation {dev * 1e3:.6f} mm")
+    assert dev <= TOL_M
+
+
+@pytest.mark.parametrize("hz", [90, 60, 83])
+def test_nba_scene_at_app_rates(nba_rollout, tiny_onnx, hz):
+    """At 60-90 Hz the placer decides every 0.1 s of app time and interpolates between physics steps.
+
+    Frames carry the objects as the environment holds them, so a decision read one app frame late still
+    sees the environment's observation; the drawn offsets then equal the environment's, interpolated.
+    """
+    world, rec = nba_rollout
+    dev = replay(LabelPlacer(tiny_onnx), world, rec, hz=hz)
+    print(f"{hz} Hz frames: max deviation {dev * 1e3:.6f} mm")
+    assert dev <= TOL_M
+
+
+def test_campus_scene_with_objects_entering_and_leaving(tiny_ckpt, tmp_path):
+    """Pedestrians appear and vanish (more objects than slots: slots are reused) and labels still match."""
+    from rllabel.data.synthetic import synthetic_campus
+    from rllabel.envs.config import env_config
+    from rllabel.evaluation.rollout import make_world, record
+    from rllabel.export import export_onnx
+    from rllabel.models.policy import load_policy
+
+    sc = synthetic_campus(1, seed=0)[0]
+    sc = sc.window(0, 151)  # 6 s keep the test fast
+    world = make_world([sc], "campus", env_config("stu"))
+    rec = record(world, load_policy(tiny_ckpt))
+    occ = world.bank.occupant[0, : int(rec.steps[0]) + 1]
+    assert sc.num_objects > world.num_slots or (np.diff((occ >= 0).astype(int), axis=0) != 0).any()
+    export_onnx(tiny_ckpt, tmp_path / "stu.onnx", dataset="stu")
+    dev = replay(LabelPlacer(tmp_path / "stu.onnx"), world, rec)
+    print(f"campus scene: max deviation {dev * 1e3:.6f} mm")
+    assert dev <= TOL_M
