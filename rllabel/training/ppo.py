@@ -126,8 +126,9 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
 
         state["warm_start"] = warm_start(dataset, actor, critic, env_cfg, cfg.gamma, cfg.warm_start_steps,
                                          seed=cfg.seed, log=log)
-        with torch.no_grad():  # explore around the imitated policy, not away from it
-            actor.module[0].module.log_std.fill_(cfg.warm_start_log_std)
+        if not cfg.residual:  # explore around the imitated policy, not away from it
+            with torch.no_grad():
+                actor.module[0].module.log_std.fill_(cfg.warm_start_log_std)
         atomic_save(policy_state(actor, dims, cfg.model, dataset.name, {"train": {"step": 0, "warm_start": True},
                                                                           "residual_force": residual or ""}),
                     out / "warm_start.pt")

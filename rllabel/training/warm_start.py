@@ -23,7 +23,12 @@ def collect_force_demos(dataset, env_cfg, gamma: float, repeats: int = 1, seed: 
     ids = split_indices(dataset, "train")
     scenes = [dataset.scenes[i] for i in ids] * repeats
     world = make_world(scenes, dataset.kind, env_cfg, seed=seed)
-    policy = ForceBaseline(env_cfg, TUNED["stu" if dataset.name == "stu" else "nba"])
+    if env_cfg.residual_force:
+        # The residual environment already applies the force baseline: zero corrections reproduce it, and
+        # imitating zero keeps the actor where it starts (the value regression is what is wanted).
+        policy = _ZeroCorrection()
+    else:
+        policy = ForceBaseline(env_cfg, TUNED["stu" if dataset.name == "stu" else "nba"])
     world.reset(scene_ids=np.arange(world.num_envs))
     policy.reset(world.num_envs, world.num_slots)
     own, neigh, nmask, act, rew, valid = [], [], [], [], [], []
@@ -49,6 +54,16 @@ def collect_force_demos(dataset, env_cfg, gamma: float, repeats: int = 1, seed: 
         "neighbour_mask": torch.from_numpy(np.stack(nmask, 1)[sel]), "action": torch.from_numpy(np.stack(act, 1)[sel]),
         "return": torch.from_numpy(ret[sel]),
     }
+
+
+class _ZeroCorrection:
+    output, control_period, square_half, name = "action", 5, None, "zero-correction"
+
+    def reset(self, num_envs: int, num_slots: int) -> None:
+        pass
+
+    def __call__(self, obs, view):
+        return np.zeros(view.offsets.shape)
 
 
 def warm_start(dataset, actor, critic, env_cfg, gamma: float, updates: int, batch: int = 1024, lr: float = 1e-3,
