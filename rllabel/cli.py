@@ -144,6 +144,29 @@ def cmd_demo(args) -> None:
         result = evaluate(ds, "test", parse_methods(methods), str(out / name), log=lambda s: print(s, file=sys.stderr))
         print(format_table(result))
     print(f"results in {out}/<dataset>/ (metrics.json, per_scene.csv, table.md, rollouts/)")
+    from rllabel.evaluation.report import build_report
+
+    report = build_report([str(out / name) for name in names], out / "report", log=lambda s: print(s, file=sys.stderr))
+    print(f"report: {report['html']} (Markdown copy {report['markdown']}; built in {report['timings']['total_s']:.0f} s)")
+
+
+def cmd_report(args) -> None:
+    """Evaluation folders (+ training logs) -> a self-contained HTML report folder with a Markdown copy."""
+    import os
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from rllabel.evaluation.report import ReportOptions, build_report
+
+    opts = ReportOptions(render=not args.no_render, render_scene=args.scene, strip_frames=args.strip_frames,
+                         gif_frames=args.gif_frames, seg_frames=args.seg_frames, seg_scenes=args.seg_scenes,
+                         heatmap_grid=args.heatmap_grid, progress=not args.no_progress)
+    report = build_report(args.from_dirs, args.out, runs=args.runs or (), options=opts,
+                          log=lambda s: print(s, file=sys.stderr))
+    for note in report["notes"]:
+        print(f"note: {note}", file=sys.stderr)
+    ms = "; ".join(f"{k} {v:.0f} ms/frame" for k, v in report.get("render_ms_per_frame", {}).items())
+    print(f"report: {report['html']} (Markdown copy {report['markdown']}; built in "
+          f"{report['timings']['total_s']:.0f} s{'; ' + ms if ms else ''})")
 
 
 def cmd_heatmap(args) -> None:
@@ -219,6 +242,22 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="evaluate every method on both data sets' test scenes")
     demo.add_argument("--out", default="results/demo")
     demo.set_defaults(func=cmd_demo)
+
+    rep = sub.add_parser("report", help="HTML + Markdown report of evaluation folders (and training logs)")
+    rep.add_argument("--from", dest="from_dirs", nargs="+", required=True, metavar="DIR",
+                     help="folders written by 'rllabel eval --out DIR', one per data set")
+    rep.add_argument("--out", default="results/report", metavar="REPORT_DIR",
+                     help="report folder: index.html, report.md, report.json, img/")
+    rep.add_argument("--runs", nargs="+", default=None, metavar="RUNDIR", help="training run folders holding progress.csv")
+    rep.add_argument("--scene", type=int, default=0, help="which evaluated scene (position in the list) gets frames and clips")
+    rep.add_argument("--strip-frames", type=int, default=6)
+    rep.add_argument("--gif-frames", type=int, default=40)
+    rep.add_argument("--seg-frames", type=int, default=24, help="segmentation-measured frames per scene and method")
+    rep.add_argument("--seg-scenes", type=int, default=None, help="measure only the first N scenes (default: all)")
+    rep.add_argument("--heatmap-grid", type=int, default=15)
+    rep.add_argument("--no-render", action="store_true", help="tables and plots only")
+    rep.add_argument("--no-progress", action="store_true")
+    rep.set_defaults(func=cmd_report)
 
     bench = sub.add_parser("bench", help="measure speed")
     bench.add_argument("what", choices=["env", "policy", "train"])

@@ -187,6 +187,9 @@ def export_onnx(checkpoint, out, dataset: str | None = None, tol: float = PARITY
     from rllabel.envs.observations import NEIGHBOUR_DIM, SELF_DIM
 
     state = load_checkpoint(checkpoint)
+    if state.get("residual_force"):
+        raise RLLabelError(f"{checkpoint} is a residual policy (it corrects the force baseline, which the ONNX "
+                           "runtime does not compute); export supports the paper's direct policies")
     actor, dims, model_cfg = actor_from_state(state, checkpoint)
     env_cfg = env_config_for_checkpoint(state, dataset)
     fs = env_cfg.observation.frame_stack

@@ -104,3 +104,19 @@ def test_failed_parity_exits_2_and_writes_nothing(tiny_ckpt, tmp_path, monkeypat
 def test_parity_check_detects_a_different_model(tiny_onnx):
     other = tiny_actor(seed=1)
     assert parity_check(other, tiny_onnx, DIMS) > PARITY_TOL
+
+
+def test_residual_policies_are_refused_clearly(tmp_path):
+    import torch
+
+    from rllabel.errors import RLLabelError
+    from rllabel.export import export_onnx
+    from rllabel.models.policy import ModelConfig, make_actor, policy_state
+
+    cfg = ModelConfig(embed=16, hidden=32)
+    path = tmp_path / "res.pt"
+    torch.save(policy_state(make_actor(56, 13, 2, cfg), (56, 13, 2), cfg, "nba", {"residual_force": "nba"}), path)
+    import pytest
+
+    with pytest.raises(RLLabelError, match="residual policy"):
+        export_onnx(path, tmp_path / "x.onnx")

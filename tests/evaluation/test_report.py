@@ -1,0 +1,128 @@
+"""``rllabel report`` on a tiny evaluation: the page opens in real headless Chromium, every image loads, the tables
+are there and the numbers in the page are the ones in metrics.json, string for string (3 decimals)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import pytest  # noqa: E402
+
+from rllabel.cli import main  # noqa: E402
+from rllabel.data.registry import Dataset  # noqa: E402
+from rllabel.data.stats import scene_stats  # noqa: E402
+from rllabel.evaluation.harness import evaluate, parse_methods  # noqa: E402
+from rllabel.evaluation.report import ReportOptions, build_report  # noqa: E402
+from rllabel.geometry.metrics import METRICS  # noqa: E402
+from tests.conftest import line_scene  # noqa: E402
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run"]
+TINY = ReportOptions(strip_frames=2, gif_frames=3, seg_frames=2, seg_scenes=1, progress=False)
+
+
+def _dataset() -> Dataset:
+    # Two short scenes whose labels overlap on screen (spacing < panel width), so OCC is not zero.
+    scenes = [line_scene(4, frames=51, spacing=0.7), line_scene(4, frames=51, spacing=1.0, seed=1)]
+    return Dataset("tiny-court", "court", scenes, {"train": [], "val": [], "test": [0, 1]}, synthetic=True)
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    root = tmp_path_factory.mktemp("report")
+    ds = _dataset()
+    evaluate(ds, "test", parse_methods("no,force-published,force"), str(root / "eval"), log=lambda s: None)
+    shutil.rmtree(root / "eval" / "rollouts" / "force")  # a method without rollouts: a note, not a crash
+    run = root / "run"
+    run.mkdir()
+    (run / "progress.csv").write_text(
+        "step,iteration,train/reward,val/OCC,val/INT,val/DIST_m,val/objective\n"
+        "100,1,-0.2,,,,\n200,2,-0.1,0.2,0.05,1.5,0.3\n300,3,-0.05,,,,\n400,4,-0.02,0.15,0.04,1.7,0.25\n")
+    summary = build_report([root / "eval"], root / "out", runs=[run, root / "missing-run"], options=TINY,
+                           datasets={ds.name: ds}, log=lambda s: None)
+    return root, ds, summary
+
+
+def test_report_files_and_notes(built):
+    root, _, summary = built
+    out = root / "out"
+    for name in ("index.html", "report.md", "report.json"):
+        assert (out / name).is_file(), name
+    md = (out / "report.md").read_text()
+    assert "Table 1" in md and "Table 2" in md and "| method |" in md
+    notes = " ".join(summary["notes"]) + (out / "index.html").read_text()
+    assert "missing-run" in notes  # a run folder without progress.csv
+    assert "no rollouts" in notes  # the 'force' method whose rollouts were removed
+    assert "no value heatmaps" in notes  # no rl method
+    assert (out / "img" / "training.png").is_file()
+    assert summary.get("render_ms_per_frame"), f"MuJoCo offscreen rendering failed (MUJOCO_GL=egl?): {notes[-2000:]}"
+    rows = {r["method"]: r for r in summary["pixel_vs_ray"]}
+    assert set(rows) == {"no", "force-published"}
+    # Pixel and ray-cast measurements describe the same frames: same order of magnitude, both defined.
+    for r in rows.values():
+        assert r["label_frames"] > 0
+        assert 0.0 <= r["pixel_hidden"] <= 1.0 and 0.0 <= r["ray_occluded_area"] <= 1.0
+
+
+@pytest.mark.slow
+def test_report_in_headless_chromium(built):
+    if not Path(CHROMIUM).is_file():
+        pytest.fail(f"{CHROMIUM} is missing: install it with 'apt-get install -y chromium' (.ci/run does this)")
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        pytest.fail("playwright is missing: pip install -e '.[test]' (no 'playwright install' needed)")
+    root, ds, _ = built
+    metrics = json.loads((root / "eval" / "metrics.json").read_text())
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
+        try:
+            page = browser.new_page()
+            page.goto((root / "out" / "index.html").resolve().as_uri(), wait_until="load")
+            images = page.eval_on_selector_all(
+                "img", "els => els.map(e => [e.getAttribute('src'), e.complete, e.naturalWidth])")
+            cells = page.eval_on_selector_all("[data-metric]", "els => els.map(e => [e.dataset.metric, e.textContent])")
+            headings = page.eval_on_selector_all("h2", "els => els.map(e => e.textContent)")
+            tables = page.eval_on_selector_all("table", "els => els.length")
+        finally:
+            browser.close()
+    assert images, "the report shows no images"
+    broken = [src for src, complete, width in images if not complete or width <= 0]
+    assert not broken, f"broken images: {broken}"
+    srcs = {src for src, _, _ in images}
+    assert any(s.endswith(".gif") for s in srcs) and any(s.endswith(".jpg") for s in srcs)
+    assert tables >= 4
+    assert any(h.startswith("Table 1") for h in headings) and any(h.startswith("Table 2") for h in headings)
+    shown: dict[str, list[str]] = {}
+    for key, text in cells:
+        shown.setdefault(key, []).append(text)
+    name = metrics["dataset"]
+    checked = 0
+    for method, values in metrics["methods"].items():
+        for k in METRICS:
+            assert shown.get(f"{name}|{method}|{k}"), f"{method} {k} not in the page"
+            assert set(shown[f"{name}|{method}|{k}"]) == {f"{values[k]:.3f}"}, (method, k)
+            lo, hi = values[f"{k}_ci95"]
+            assert shown[f"{name}|{method}|{k}_ci95"] == [f"[{lo:.3f}, {hi:.3f}]"], (method, k)
+            checked += 1
+    assert checked == len(metrics["methods"]) * len(METRICS)
+    stats = scene_stats(ds.scenes)
+    for k in ("avg_max_objects", "avg_speed", "avg_distance"):
+        assert shown[f"{name}|table1|{k}"] == [f"{stats[k]:.3f}"]
+
+
+def test_cli_report_without_renders_and_bad_input(built, tmp_path, capsys):
+    root, _, _ = built
+    # The CLI loads the data set by name; 'tiny-court' is not one, so Table 1 gives way to a note.
+    assert main(["report", "--from", str(root / "eval"), "--out", str(tmp_path / "r"), "--no-render", "--no-progress"]) == 0
+    out = capsys.readouterr()
+    assert "index.html" in out.out and "cannot load the data set" in out.err
+    assert (tmp_path / "r" / "index.html").is_file()
+    assert main(["report", "--from", str(tmp_path / "nothing"), "--out", str(tmp_path / "r2")]) == 2
+    err = capsys.readouterr().err
+    assert "metrics.json" in err and "Traceback" not in err
