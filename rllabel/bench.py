@@ -14,7 +14,7 @@ import numpy as np
 import torch
 
 
-def bench_env(dataset, num_envs: int = 256, decisions: int = 100, warmup: int = 5, seed: int = 0,
+def bench_env(dataset, num_envs: int = 512, decisions: int = 100, warmup: int = 5, seed: int = 0,
               threads: int | None = None) -> dict:
     """Label-decisions per second of the TorchRL environment under uniform random actions.
 
@@ -167,8 +167,8 @@ def bench_policy(checkpoint=None, labels=POLICY_SWEEP, decisions: int = 100, war
     tmp = tempfile.TemporaryDirectory()
     try:
         shipped = Path(__file__).resolve().parents[1] / "policies" / "nba.pt"
-        if checkpoint is None and shipped.is_file():
-            checkpoint = str(shipped)
+        if checkpoint is None and shipped.is_file() and not load_checkpoint(shipped).get("residual_force"):
+            checkpoint = str(shipped)  # (a residual policy cannot be exported: time the architecture instead)
         if checkpoint is None:
             dims, mcfg = (54, 13, 2), ModelConfig()
             ckpt = Path(tmp.name) / "random.pt"

@@ -262,7 +262,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="measure speed")
     bench.add_argument("what", choices=["env", "policy", "train"])
     bench.add_argument("--dataset", default="nba")
-    bench.add_argument("--num-envs", type=int, default=256, help="scenes stepped in one batch")
+    bench.add_argument("--num-envs", type=int, default=512, help="scenes stepped in one batch")
     bench.add_argument("--decisions", type=int, default=100, help="decisions to time")
     bench.add_argument("--seed", type=int, default=0)
     bench.add_argument("--labels", default=None, help="comma-separated label counts to sweep")

@@ -110,6 +110,16 @@ def _box_tangent_bounds(proj: Projected, layout: Layout):
     return proj.object_tan - pad[..., None], proj.object_tan + pad[..., None], d + r
 
 
+def _nonzero(mask: np.ndarray):
+    """``np.nonzero`` of a 2D or 3D bool array via one ``flatnonzero`` (several times faster in numpy)."""
+    flat = np.flatnonzero(mask)
+    if mask.ndim == 2:
+        return np.divmod(flat, mask.shape[1])
+    ij, k = np.divmod(flat, mask.shape[2])
+    i, j = np.divmod(ij, mask.shape[1])
+    return i, j, k
+
+
 def first_hits(
     cam: Camera,
     state: SceneState,
@@ -168,7 +178,7 @@ def first_hits(
 
     ids, params, flat = [], [], []
     # Panels: intersect the line of sight with panel j's plane beyond the ray's origin, then test the rectangle.
-    bb, ii, jj = np.nonzero(cand_lab)
+    bb, ii, jj = _nonzero(cand_lab)
     if bb.size:
         axes = np.stack([normal[bb, jj], right[bb, jj], up[bb, jj]], axis=-1)  # [K, 3, 3] columns n, r, u
         proj_d = rays[bb, ii] @ axes  # [K, R, 3]: D . n, D . r, D . u
@@ -178,10 +188,10 @@ def first_hits(
         lx = s_hit * proj_d[..., 1] - proj_c[:, 1:2]
         ly = s_hit * proj_d[..., 2] - proj_c[:, 2:3]
         inside = (s_hit > 1.0 + 1e-9) & (np.abs(lx) <= hw) & (np.abs(ly) <= hh)
-        kk, rr = np.nonzero(inside)
+        kk, rr = _nonzero(inside)
         ids.append(jj[kk]); params.append(s_hit[kk, rr] - 1.0); flat.append((bb[kk] * n + ii[kk]) * nr + rr)
     # Object colliders: slab test of the ray beyond its origin (s >= 1) against the axis-aligned box.
-    bb, ii, jj = np.nonzero(cand_obj)
+    bb, ii, jj = _nonzero(cand_obj)
     if bb.size:
         d = rays[bb, ii]  # [K, R, 3]
         d = np.where(np.abs(d) < 1e-12, 1e-12, d)
@@ -193,7 +203,7 @@ def first_hits(
         enter = np.maximum(np.maximum(near[..., 0], near[..., 1]), near[..., 2])
         leave = np.minimum(np.minimum(far[..., 0], far[..., 1]), far[..., 2])
         hit = leave >= np.maximum(enter, 1.0)
-        kk, rr = np.nonzero(hit)
+        kk, rr = _nonzero(hit)
         ids.append(n + jj[kk]); params.append(np.maximum(enter[kk, rr], 1.0) - 1.0)
         flat.append((bb[kk] * n + ii[kk]) * nr + rr)
 
@@ -234,8 +244,8 @@ def distinct_count(first_hit: np.ndarray, lo: int = 0, hi: int | None = None) ->
 def covered_by_others(first_hit: np.ndarray, num_labels: int) -> np.ndarray:
     """[B, N] bool: some other label's ray hits this label first (it is behind another label)."""
     b = first_hit.shape[0]
-    hit_label = (first_hit >= 0) & (first_hit < num_labels)
-    flat = np.nonzero(hit_label.reshape(b, -1))
+    hits = first_hit.reshape(b, -1)
+    flat = np.flatnonzero((hits >= 0) & (hits < num_labels))
     out = np.zeros(b * num_labels, bool)
-    out[flat[0] * num_labels + first_hit.reshape(b, -1)[flat]] = True
+    out[(flat // hits.shape[1]) * num_labels + hits.ravel()[flat]] = True
     return out.reshape(b, num_labels)

@@ -251,7 +251,8 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
             bar.close()
     summary = {"dataset": dataset.name, "steps": state["step"], "iterations": state["iteration"],
                "wall_s": state["wall_s"], "steps_per_s": state["step"] / max(state["wall_s"], 1e-9),
-               "best_val_objective": state["best"], "interrupted": interrupted, "seed": cfg.seed, "out": str(out)}
+               "best_val_objective": state["best"], "interrupted": interrupted, "seed": cfg.seed, "out": str(out),
+               "warm_start_s": state.get("warm_start", {}).get("wall_s", 0.0)}
     with open(out / "summary.json", "w") as f:
         json.dump(summary, f, indent=1)
     return summary
