@@ -21,6 +21,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
+from rllabel.runtime.dynamics import impulse_force
 from rllabel.scene.build import PARKED_Z, build_scene
 from rllabel.scene.layout import Layout
 
@@ -93,10 +94,7 @@ class LabelPhysics:
     # --- stepping -------------------------------------------------------------------------------------
     def impulse_force(self, delta_v: np.ndarray) -> np.ndarray:
         """Motor force [B, N, 2] that changes relative velocity by ``delta_v`` in one step, speed-capped."""
-        lay = self.layout
-        v = self.velocities
-        target = np.clip(v + delta_v, -lay.speed_cap, lay.speed_cap)
-        return (target - v) * lay.label_mass / lay.physics_dt
+        return impulse_force(self.velocities, delta_v, self.layout)
 
     def step(self, force: np.ndarray, mocap: np.ndarray, square_half: float | None = None):
         """Advance every scene by ``mocap.shape[1]`` physics steps.
