@@ -288,3 +288,45 @@ def format_policy(result: dict) -> str:
         f"onnx_ms_per_frame_20: {result['onnx_ms_per_frame_20']:.4f}",
     ]
     return "\n".join(lines)
+
+
+def bench_train(dataset, workers=(1, 2), iterations: int = 4, num_envs: int = 64, horizon: int = 32,
+                embed: int = 64, hidden: int = 128, seed: int = 0) -> dict:
+    """End-to-end training throughput (agent-decisions per second: collection, GAE and PPO updates).
+
+    Each setting runs ``iterations`` PPO iterations of ``num_envs x horizon`` decisions with every label
+    controlled, either in this process (1 worker: TorchRL ``Collector``) or with environments spread over
+    worker processes (TorchRL ``MultiSyncCollector``). No validation runs are timed.
+    """
+    import tempfile
+
+    from rllabel.models.policy import ModelConfig
+    from rllabel.training.config import train_config
+    from rllabel.training.ppo import train
+
+    rows = []
+    for w in workers:
+        probe = max(len(s.ids) for s in dataset.scenes)  # upper bound on labels per scene
+        cfg = train_config("stu" if dataset.kind == "campus" else "nba", seed=seed, num_envs=num_envs,
+                           horizon=horizon, curriculum=((0.0, 10 ** 6),), eval_every=10 ** 9, workers=w,
+                           total_steps=iterations * num_envs * horizon * probe,
+                           model=ModelConfig(embed=embed, hidden=hidden))
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            summary = train(dataset, cfg, tmp, progress=False, tensorboard=False, log=lambda s: None)
+            wall = time.perf_counter() - t0
+        rows.append({"workers": w, "steps": summary["steps"], "iterations": summary["iterations"],
+                     "wall_s": wall, "label_decisions_per_s": summary["steps"] / wall})
+    return {"benchmark": "train", "dataset": dataset.name, "num_envs": num_envs, "horizon": horizon,
+            "model": {"embed": embed, "hidden": hidden}, "rows": rows, "cpu_count": os.cpu_count()}
+
+
+def format_train(result: dict) -> str:
+    lines = [f"dataset: {result['dataset']}  envs: {result['num_envs']}  horizon: {result['horizon']}  "
+             f"network: {result['model']['embed']}/{result['model']['hidden']}",
+             "| collector workers | agent-steps | wall (s) | label-decisions/s |", "|---|---|---|---|"]
+    for r in result["rows"]:
+        lines.append(f"| {r['workers']} | {r['steps']:,} | {r['wall_s']:.1f} | {r['label_decisions_per_s']:.0f} |")
+    last = result["rows"][-1]
+    lines.append(f"train_label_decisions_per_s: {last['label_decisions_per_s']:.0f}")
+    return "\n".join(lines)

@@ -47,8 +47,13 @@ def cmd_bench(args) -> None:
                                     log=lambda s: print(s, file=sys.stderr))
         bench.write_json(result, args.json)
         print(bench.format_policy(result))
-    else:
-        raise RLLabelError(f"'rllabel bench {args.what}' is not available yet; try 'rllabel bench env'")
+    else:  # train
+        ds = _load(args.dataset)
+        workers = [1, 2] if args.workers is None else _int_list(args.workers, "--workers")
+        result = bench.bench_train(ds, workers, iterations=args.iterations,
+                                   num_envs=64 if args.num_envs == 512 else args.num_envs, seed=args.seed)
+        bench.write_json(result, args.json)
+        print(bench.format_train(result))
 
 
 def _int_list(text: str, flag: str) -> list[int]:
@@ -95,7 +100,7 @@ def cmd_train(args) -> None:
         "total_steps": args.total_steps, "num_envs": args.num_envs, "horizon": args.horizon,
         "warm_start_steps": args.warm_start, "eval_every": args.eval_every, "minibatch": args.minibatch,
         "epochs": args.epochs, "lr": args.lr, "residual": True if args.residual else None,
-        "curriculum": ((0.0, 10 ** 6),) if args.no_curriculum else None,
+        "curriculum": ((0.0, 10 ** 6),) if args.no_curriculum else None, "workers": args.workers,
     }.items() if v is not None}
     if args.yaw is not None:
         overrides["yaw_range"] = (-args.yaw, args.yaw)
@@ -226,6 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="rllabel's residual variant: learn corrections to the tuned force baseline's actions")
     tr.add_argument("--init-log-std", type=float, default=None, help="initial policy log std (before tanh)")
     tr.add_argument("--no-curriculum", action="store_true", help="control every label from the start")
+    tr.add_argument("--workers", type=int, default=None, help="collector processes (TorchRL MultiSyncCollector)")
     tr.add_argument("--no-progress", action="store_true", help="no live progress bar (logs still written)")
     tr.set_defaults(func=cmd_train)
 
@@ -267,6 +273,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--seed", type=int, default=0)
     bench.add_argument("--labels", default=None, help="comma-separated label counts to sweep")
     bench.add_argument("--json", default=None, help="also write the result to this JSON file")
+    bench.add_argument("--workers", default=None, help="bench train: comma-separated collector process counts (1,2)")
+    bench.add_argument("--iterations", type=int, default=4, help="bench train: PPO iterations per setting")
     bench.add_argument("--checkpoint", default=None, help="bench policy: the policy to time (default policies/nba.pt or a random actor)")
     bench.set_defaults(func=cmd_bench)
 

@@ -55,6 +55,8 @@ class TrainConfig:
     pitch_range: tuple[float, float] = (45.0, 45.0)
     threads: int = 2
     """torch intra-op threads."""
+    workers: int = 1
+    """Collector processes (TorchRL MultiSyncCollector when > 1; needs a fixed number of controlled labels)."""
 
 
 def train_config(dataset: str, preset: str = "faithful", **overrides) -> TrainConfig:

@@ -61,6 +61,36 @@ def _agent_dones(data: TensorDict) -> None:
     data.set(("next", "agents", "terminated"), term | left)
 
 
+class EnvFactory:
+    """Builds a training environment inside a collector worker process (picklable: data loaded there)."""
+
+    def __init__(self, dataset_name: str, num_envs: int, seed: int, config):
+        self.dataset_name, self.num_envs, self.seed, self.config = dataset_name, num_envs, seed, config
+
+    def __call__(self):
+        from rllabel.data import load_dataset
+
+        torch.set_num_threads(1)
+        return make_env(load_dataset(self.dataset_name), "train", num_envs=self.num_envs, seed=self.seed,
+                        config=self.config)
+
+
+def make_collector(dataset, env, actor, env_cfg, cfg: TrainConfig):
+    """TorchRL's single-process ``Collector``, or a ``MultiSyncCollector`` over ``cfg.workers`` processes."""
+    frames = cfg.num_envs * cfg.horizon
+    if cfg.workers <= 1:
+        return Collector(env, actor, frames_per_batch=frames, total_frames=-1, auto_register_policy_transforms=False)
+    from torchrl.collectors import MultiSyncCollector
+
+    if len({n for _, n in cfg.curriculum}) > 1:
+        raise RLLabelError("collection in several processes cannot follow the curriculum; add --no-curriculum")
+    if cfg.num_envs % cfg.workers:
+        raise RLLabelError(f"--num-envs {cfg.num_envs} must be a multiple of --workers {cfg.workers}")
+    factories = [EnvFactory(dataset.name, cfg.num_envs // cfg.workers, cfg.seed + 1000 * i, env_cfg)
+                 for i in range(cfg.workers)]
+    return MultiSyncCollector(factories, actor, frames_per_batch=frames, total_frames=-1)
+
+
 def validation_score(dataset, actor, env_cfg, scene_ids) -> dict:
     """OCC, INT, DIST_m and the objective of the deterministic policy on ``scene_ids``."""
     world = make_world([dataset.scenes[i] for i in scene_ids], dataset.kind, env_cfg)
@@ -133,8 +163,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                                                                           "residual_force": residual or ""}),
                     out / "warm_start.pt")
     env.world.num_controlled = controlled_at(cfg, state["step"] / cfg.total_steps)
-    frames = cfg.num_envs * cfg.horizon
-    collector = Collector(env, actor, frames_per_batch=frames, total_frames=-1, auto_register_policy_transforms=False)
+    collector = make_collector(dataset, env, actor, env_cfg, cfg)
     csv_path = out / "progress.csv"
     new_csv = not csv_path.exists() or not resume
     csv_file = open(csv_path, "w" if new_csv else "a", newline="")
@@ -164,6 +193,8 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
     try:
         for data in collector:
             t_iter = time.perf_counter()
+            if data.batch_dims > 2:  # several workers: [workers, envs, time] -> [envs, time]
+                data = data.reshape(-1, data.shape[-1])
             frac = state["step"] / cfg.total_steps
             _agent_dones(data)
             mask = data["agents", "mask"]

@@ -152,3 +152,14 @@ def test_ctrl_c_saves_a_checkpoint_and_resume_continues(tmp_path):
     assert resumed.returncode == 0, resumed.stderr[-2000:]
     assert f"resumed from {out / 'checkpoint.pt'} at step {step:,}" in resumed.stderr
     assert torch.load(out / "checkpoint.pt", weights_only=True)["step"] > step
+
+
+def test_bench_train_reports_throughput():
+    from rllabel.bench import bench_train, format_train
+    from rllabel.data import load_dataset
+
+    result = bench_train(load_dataset("synthetic-court"), workers=(1,), iterations=1, num_envs=2, horizon=8,
+                         embed=16, hidden=32)
+    row = result["rows"][0]
+    assert row["workers"] == 1 and row["steps"] > 0 and row["label_decisions_per_s"] > 0
+    assert format_train(result).splitlines()[-1].startswith("train_label_decisions_per_s: ")
