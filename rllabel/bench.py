@@ -330,3 +330,30 @@ def format_train(result: dict) -> str:
     last = result["rows"][-1]
     lines.append(f"train_label_decisions_per_s: {last['label_decisions_per_s']:.0f}")
     return "\n".join(lines)
+
+
+def bench_env_sweep(labels=POLICY_SWEEP, decisions: int = 30, seed: int = 0, labels_per_batch: int = 5120) -> dict:
+    """Environment throughput against the number of labels per scene, on synthetic court scenes.
+
+    The batch holds about ``labels_per_batch`` labels whatever the scene size (so the per-label cost is
+    compared at equal work per call); the court grows with the number of objects to keep their density.
+    """
+    from rllabel.data.registry import Dataset
+    from rllabel.data.synthetic import synthetic_scene
+
+    rows = []
+    for n in labels:
+        side = 28.0 * max(1.0, (n / 10) ** 0.5)
+        scenes = [synthetic_scene(n, seed=seed + k, size=(side, side * 15 / 28)) for k in range(4)]
+        ds = Dataset(f"synthetic-{n}", "court", scenes, {"train": [0, 1], "val": [2], "test": [3]}, synthetic=True)
+        r = bench_env(ds, num_envs=max(4, labels_per_batch // n), decisions=decisions, warmup=3, seed=seed)
+        rows.append({"labels": n, "num_envs": r["num_envs"], "label_decisions_per_s": r["label_decisions_per_s"],
+                     "us_per_label_decision": 1e6 / r["label_decisions_per_s"]})
+    return {"benchmark": "env-sweep", "rows": rows, "cpu_count": os.cpu_count()}
+
+
+def format_env_sweep(result: dict) -> str:
+    lines = ["| labels per scene | scenes per batch | label-decisions/s | us per label-decision |", "|---|---|---|---|"]
+    for r in result["rows"]:
+        lines.append(f"| {r['labels']} | {r['num_envs']} | {r['label_decisions_per_s']:.0f} | {r['us_per_label_decision']:.1f} |")
+    return "\n".join(lines)

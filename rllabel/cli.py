@@ -36,7 +36,14 @@ def cmd_data_stats(args) -> None:
 def cmd_bench(args) -> None:
     from rllabel import bench
 
-    if args.what == "env":
+    if args.what == "env" and args.labels:
+        result = bench.bench_env_sweep(_int_list(args.labels, "--labels"), seed=args.seed)
+        bench.write_json(result, args.json)
+        print(bench.format_env_sweep(result))
+        ds = _load(args.dataset)
+        main_result = bench.bench_env(ds, num_envs=args.num_envs, decisions=args.decisions, seed=args.seed)
+        print(bench.format_env(main_result))
+    elif args.what == "env":
         ds = _load(args.dataset)
         result = bench.bench_env(ds, num_envs=args.num_envs, decisions=args.decisions, seed=args.seed)
         bench.write_json(result, args.json)
