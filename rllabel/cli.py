@@ -108,6 +108,7 @@ def cmd_train(args) -> None:
         "warm_start_steps": args.warm_start, "eval_every": args.eval_every, "minibatch": args.minibatch,
         "epochs": args.epochs, "lr": args.lr, "residual": True if args.residual else None,
         "curriculum": ((0.0, 10 ** 6),) if args.no_curriculum else None, "workers": args.workers,
+        "threads": args.threads,
     }.items() if v is not None}
     if args.yaw is not None:
         overrides["yaw_range"] = (-args.yaw, args.yaw)
@@ -239,6 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--init-log-std", type=float, default=None, help="initial policy log std (before tanh)")
     tr.add_argument("--no-curriculum", action="store_true", help="control every label from the start")
     tr.add_argument("--workers", type=int, default=None, help="collector processes (TorchRL MultiSyncCollector)")
+    tr.add_argument("--threads", type=int, default=None, help="torch threads (1 when several runs share the cores)")
     tr.add_argument("--no-progress", action="store_true", help="no live progress bar (logs still written)")
     tr.set_defaults(func=cmd_train)
 
