@@ -7,7 +7,7 @@ reward and observation setting is a field here so that ablations change a value,
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 from rllabel.errors import RLLabelError
 from rllabel.geometry.occlusion import DEFAULT_GRID

@@ -22,7 +22,7 @@ from torchrl.envs import EnvBase
 
 from rllabel.data.trajectories import Trajectories
 from rllabel.envs.config import LabelEnvConfig
-from rllabel.envs.observations import NEIGHBOUR_DIM, SELF_DIM
+from rllabel.envs.observations import NEIGHBOUR_DIM
 from rllabel.envs.scene_bank import make_bank
 from rllabel.envs.world import LabelWorld, Observation, StepResult
 
@@ -47,7 +47,6 @@ class LabelPlacementEnv(EnvBase):
         self.scene_pool = None if scene_pool is None else np.asarray(scene_pool)
         self.num_slots = bank.num_slots
         b, m, k = num_envs, self.num_slots, config.observation.num_neighbours
-        stack = config.observation.frame_stack
         agent_shape = (b, m)
         self.observation_spec = Composite(
             agents=Composite(

@@ -18,7 +18,7 @@ from rllabel.envs.observations import SELF_DIM, build_observation
 from rllabel.envs.scene_bank import SceneBank
 from rllabel.geometry.camera import Camera, head_rotation
 from rllabel.geometry.crossings import crossing_counts
-from rllabel.geometry.occlusion import SceneState, covered_by_others, distinct_count, first_hits, project_state
+from rllabel.geometry.occlusion import SceneState, covered_by_others, first_hits, project_state
 from rllabel.scene.sim import LabelPhysics, mocap_positions
 
 
@@ -249,7 +249,7 @@ class LabelWorld:
     # --- one decision ----------------------------------------------------------------------------------
     def step(self, actions: np.ndarray) -> StepResult:
         """Apply one decision's actions [B, M, 2] in [-1, 1] and advance every scene by one decision."""
-        cfg, lay = self.config, self.config.layout
+        cfg = self.config
         b_all = np.arange(self.num_envs)
         nsub = cfg.physics_steps_per_decision
         controlled = self.obs.agent_mask

@@ -10,7 +10,6 @@ from __future__ import annotations
 import csv
 import datetime as _dt
 import json
-import os
 import platform
 import subprocess
 import time

@@ -10,11 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-from tensordict import TensorDict
 
 from rllabel.errors import RLLabelError
 from rllabel.evaluation.rollout import make_world
-from rllabel.models.policy import CriticNet, LearnedPolicy, ModelConfig, actor_from_state, load_checkpoint
+from rllabel.models.policy import CriticNet, LearnedPolicy, actor_from_state, load_checkpoint
 
 
 def value_heatmap(checkpoint: str, dataset, env_cfg, scene: int, label: int, step: int, grid: int = 30,

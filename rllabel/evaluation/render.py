@@ -162,7 +162,7 @@ class RolloutRenderer:
         """
         t0 = time.perf_counter()
         self.pose(rollout, t)
-        idx, lay = self.index, self.layout
+        idx = self.index
         pres = np.asarray(rollout["present"][t], bool)
         r = self.renderer(width, height)
         r.enable_segmentation_rendering()

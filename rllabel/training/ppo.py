@@ -31,7 +31,7 @@ from rllabel.envs import config_for, make_env, split_indices
 from rllabel.errors import RLLabelError
 from rllabel.evaluation.quick import run_quick
 from rllabel.evaluation.rollout import make_world
-from rllabel.models.policy import (ACTION, VALUE, LearnedPolicy, ModelConfig, dims_from_env, make_actor,
+from rllabel.models.policy import (ACTION, VALUE, LearnedPolicy, dims_from_env, make_actor,
                                    make_critic, policy_state)
 from rllabel.training.config import TrainConfig, controlled_at
 
@@ -53,7 +53,6 @@ def _agent_dones(data: TensorDict) -> None:
     """Per-agent done/terminated [B, T, M, 1]: the episode's, or the label's object leaving the scene."""
     mask = data["agents", "mask"]
     next_mask = data["next", "agents", "mask"]
-    m = mask.shape[-1]
     done = data["next", "done"].unsqueeze(-2).expand(*mask.shape, 1)
     term = data["next", "terminated"].unsqueeze(-2).expand(*mask.shape, 1)
     left = (mask & ~next_mask).unsqueeze(-1)
