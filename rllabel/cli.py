@@ -108,7 +108,7 @@ def cmd_train(args) -> None:
         "warm_start_steps": args.warm_start, "eval_every": args.eval_every, "minibatch": args.minibatch,
         "epochs": args.epochs, "lr": args.lr, "residual": True if args.residual else None,
         "curriculum": ((0.0, 10 ** 6),) if args.no_curriculum else None, "workers": args.workers,
-        "threads": args.threads,
+        "threads": args.threads, "offset_path_penalty": args.offset_path_penalty,
     }.items() if v is not None}
     if args.yaw is not None:
         overrides["yaw_range"] = (-args.yaw, args.yaw)
@@ -182,6 +182,52 @@ def cmd_report(args) -> None:
           f"{report['timings']['total_s']:.0f} s{'; ' + ms if ms else ''})")
 
 
+def cmd_view(args) -> None:
+    import signal
+    import time
+
+    from rllabel.data import data_root
+    from rllabel.viewer import from_eval_dir, run_live, serve
+
+    if args.source:
+        playback = from_eval_dir(args.source, args.scene, args.methods)
+        if args.dataset and playback.dataset and args.dataset != playback.dataset:
+            raise RLLabelError(f"{args.source} evaluated {playback.dataset!r}, not {args.dataset!r}")
+    else:
+        ds = _load(args.dataset or "nba")
+        print(f"running {args.methods or 'no,force'} on scene {args.scene if args.scene is not None else 'the first test scene'} ...",
+              file=sys.stderr)
+        playback = run_live(ds, args.scene, args.methods or "no,force")
+    heatmap_source = None
+    if any(t.checkpoint for t in playback.methods.values()) and playback.dataset:
+        name = playback.dataset
+
+        def heatmap_source():
+            from rllabel.data import load_dataset
+
+            return load_dataset(name)
+    try:
+        viewer = serve(playback, host=args.host, port=args.port, data_root=data_root(), heatmap_source=heatmap_source)
+    except OSError as err:
+        raise RLLabelError(f"cannot serve on {args.host}:{args.port} ({err.strerror or err})") from None
+    if viewer.port != args.port:
+        print(f"port {args.port} is in use; serving on {viewer.port}", file=sys.stderr)
+    print(f"rllabel view: {playback.dataset} scene {playback.scene}, methods {', '.join(playback.methods)}: "
+          f"{viewer.url}  (Ctrl-C to stop)", flush=True)
+    def _terminate(*_):  # SIGTERM stops the server as cleanly as Ctrl-C does
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, _terminate)
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        viewer.stop()
+        print("rllabel view: stopped", file=sys.stderr, flush=True)
+
+
 def cmd_heatmap(args) -> None:
     import numpy as np
 
@@ -235,6 +281,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--embed", type=int, default=None, help="encoder embedding width (authors: 128)")
     tr.add_argument("--hidden", type=int, default=None, help="MLP width (authors: 256)")
     tr.add_argument("--yaw", type=float, default=None, help="train with head yaw drawn from [-YAW, YAW] degrees")
+    tr.add_argument("--offset-path-penalty", type=float, default=None, metavar="W",
+                    help="rllabel's reward variant: penalty per metre a label moves relative to its object "
+                         "(prices DIST; 0 = the paper's reward)")
     tr.add_argument("--residual", action="store_true",
                     help="rllabel's residual variant: learn corrections to the tuned force baseline's actions")
     tr.add_argument("--init-log-std", type=float, default=None, help="initial policy log std (before tanh)")
@@ -254,6 +303,15 @@ def build_parser() -> argparse.ArgumentParser:
     hm.add_argument("--out", default="heatmap.png", help="PNG path; the array is saved beside it as .npy")
     hm.set_defaults(func=cmd_heatmap)
 
+    view = sub.add_parser("view", help="watch a scene's label layouts in the browser (viser)")
+    view.add_argument("--dataset", default=None, help="nba (default), stu, synthetic-court, synthetic-campus or a PATH")
+    view.add_argument("--scene", type=int, default=None, help="scene index (default: the first test scene)")
+    view.add_argument("--methods", default=None,
+                      help="no,force-published,force,rl=CKPT,NAME=rl:CKPT (default: no,force; with --from: all recorded)")
+    view.add_argument("--from", dest="source", default=None, metavar="DIR", help="play the rollouts of rllabel eval --out DIR")
+    view.add_argument("--host", default="127.0.0.1", help="interface to bind (default loopback only)")
+    view.add_argument("--port", type=int, default=8080)
+    view.set_defaults(func=cmd_view)
     demo = sub.add_parser("demo", help="evaluate every method on both data sets' test scenes")
     demo.add_argument("--out", default="results/demo")
     demo.set_defaults(func=cmd_demo)

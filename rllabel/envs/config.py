@@ -28,6 +28,10 @@ class RewardConfig:
     """Bonus when the leader line crosses nothing (the paper's text says 0.1)."""
     movement_penalty: float = 0.001
     """Per axis and decision: penalty for moving, the same amount as a bonus for not moving (NBA 0.001, STU 0.0005)."""
+    offset_path_penalty: float = 0.0
+    """rllabel's variant (not the paper's; 0 = faithful): penalty per metre the label moves relative to its
+    object, added to the movement term. The offset's path bounds the DIST metric's extra path from above
+    (triangle inequality), so this prices DIST in the reward, which the faithful +-0.001 flag barely does."""
 
 
 @dataclass(frozen=True)

@@ -260,6 +260,7 @@ class LabelWorld:
         delta_v = np.where(moved, a * cfg.move_unit, 0.0)
         force = np.zeros((self.num_envs, nsub, self.num_slots, 2))
         force[:, 0] = self.physics.impulse_force(delta_v)
+        offsets_before = self.physics.offsets.copy()
         ks = self.k[:, None] + np.arange(1, nsub + 1)[None]
         pos, vel, pres, occ = self._at(b_all, ks)
         mocap = mocap_positions(pos, pres)
@@ -276,6 +277,10 @@ class LabelWorld:
         r_occ = np.where(n_occ > 0, -rw.occlusion_penalty * n_occ, rw.occlusion_bonus) * pres
         r_int = np.where(n_int > 0, -rw.crossing_penalty * n_int, rw.crossing_bonus) * pres
         r_move = np.where(np.abs(a) >= cfg.no_move_threshold, -rw.movement_penalty, rw.movement_penalty).sum(-1)
+        if rw.offset_path_penalty:
+            path = np.concatenate([offsets_before[:, None], q], 1)
+            steps = np.linalg.norm(np.diff(path, axis=1), axis=-1) * pres
+            r_move = r_move - rw.offset_path_penalty * steps.sum(1)
         ctrl = controlled.astype(float)
         result = StepResult(
             reward_occlusion=r_occ.sum(1) * ctrl, reward_crossing=r_int.sum(1) * ctrl, reward_movement=r_move * ctrl,

@@ -8,6 +8,8 @@ environments as there are grid cells, so the whole grid costs one batched decisi
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import torch
 
@@ -22,6 +24,9 @@ def value_heatmap(checkpoint: str, dataset, env_cfg, scene: int, label: int, ste
     if "critic" not in state:
         raise RLLabelError(f"{checkpoint} holds no critic (only checkpoints written by rllabel train have one)")
     actor, dims, cfg = actor_from_state(state, checkpoint)
+    residual = state.get("residual_force") or None
+    if residual:  # the residual variant's observation carries the force proposal; its actions correct it
+        env_cfg = replace(env_cfg, residual_force=residual)
     critic = CriticNet(dims[0], dims[1], cfg)
     critic.load_state_dict({k.removeprefix("module."): v for k, v in state["critic"].items()})
     critic.eval()
@@ -33,7 +38,7 @@ def value_heatmap(checkpoint: str, dataset, env_cfg, scene: int, label: int, ste
         raise RLLabelError(f"label {label} does not exist (slots 0-{world.num_slots - 1})")
     if not 0 <= step < int(world.bank.num_decisions[0]):
         raise RLLabelError(f"step {step} is outside the scene's {int(world.bank.num_decisions[0])} decisions")
-    policy = LearnedPolicy(actor)
+    policy = LearnedPolicy(actor, residual_force=residual)
     world.reset(scene_ids=np.zeros(n, int))
     for _ in range(step):
         world.step(policy(world.obs, None))

@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from rllabel.geometry.camera import Camera
-from rllabel.geometry.crossings import crossing_counts
+from rllabel.geometry.crossings import crossing_counts, crossing_matrix
 from rllabel.geometry.occlusion import DEFAULT_GRID, SceneState, distinct_count, first_hits, project_state
 from rllabel.scene.layout import Layout
 
@@ -191,3 +191,33 @@ def t_interval(values, level: float = 0.95) -> list[float]:
     mean, sem = v.mean(), v.std(ddof=1) / np.sqrt(v.size)
     h = float(stats.t.ppf(0.5 + level / 2, v.size - 1) * sem)
     return [float(mean - h), float(mean + h)]
+
+
+def frame_events(cam1: Camera, object_pos: np.ndarray, present: np.ndarray, offsets: np.ndarray,
+                 layout: Layout, grid=DEFAULT_GRID, chunk: int = 256) -> dict:
+    """What happens in each frame of one recorded scene, for showing it (the viewer) rather than averaging it.
+
+    Uses the same rays and leader lines as :func:`scene_metrics`, so a highlighted occlusion is exactly one
+    the OCC metric counts.
+
+    Returns:
+        ``hits`` [T, M, 2M] bool: label i's rays first hit target j (0..M-1 labels, M..2M-1 objects; own
+        object never counted); ``occ`` [T, M] the OCC count (distinct targets); ``crossing`` [T, M, M] bool
+        leader line i crosses leader line j; ``int`` [T, M] crossings per label.
+    """
+    t, m, _ = object_pos.shape
+    label_pos = np.concatenate([object_pos + offsets, np.full((t, m, 1), layout.label_height)], -1)
+    hits = np.zeros((t, m, 2 * m), bool)
+    crossing = np.zeros((t, m, m), bool)
+    for sl in _chunks(t, chunk):
+        cam = cam1.take(np.zeros(sl.stop - sl.start, int))
+        st = SceneState(label_pos[sl], object_pos[sl], present[sl])
+        proj = project_state(cam, st, layout)
+        first = first_hits(cam, st, layout, proj, grid=grid)
+        for r in range(first.shape[-1]):
+            ok = first[..., r] >= 0
+            tt, ii = np.nonzero(ok)
+            hits[sl.start + tt, ii, first[tt, ii, r]] = True
+        crossing[sl] = crossing_matrix(proj.label_tan, proj.object_tan, st.present)
+    hits &= present[..., None]
+    return {"hits": hits, "occ": hits.sum(-1), "crossing": crossing, "int": crossing.sum(-1)}

@@ -48,6 +48,9 @@ class TrainConfig:
     """Iterations between validation evaluations (full validation scenes, deterministic actions)."""
     residual: bool = False
     """Train the residual variant: actions correct the tuned force baseline (see LabelEnvConfig.residual_force)."""
+    offset_path_penalty: float = 0.0
+    """rllabel's DIST-pricing reward term per metre of label motion relative to its object (0 = the paper's
+    reward; see RewardConfig.offset_path_penalty)."""
     seed: int = 0
     model: ModelConfig = field(default_factory=ModelConfig)
     yaw_range: tuple[float, float] = (0.0, 0.0)

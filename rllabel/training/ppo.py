@@ -111,6 +111,8 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
     torch.manual_seed(cfg.seed)
     residual = ("stu" if dataset.kind == "campus" else "nba") if cfg.residual else None
     env_cfg = config_for(dataset, yaw_range=cfg.yaw_range, pitch_range=cfg.pitch_range, residual_force=residual)
+    if cfg.offset_path_penalty:
+        env_cfg = replace(env_cfg, reward=replace(env_cfg.reward, offset_path_penalty=cfg.offset_path_penalty))
     val_ids = split_indices(dataset, "val")
     env = make_env(dataset, "train", num_envs=cfg.num_envs, seed=cfg.seed, config=env_cfg)
     dims = dims_from_env(env)
