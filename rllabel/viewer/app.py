@@ -134,6 +134,8 @@ class LabelViewer:
     def _build_gui(self) -> None:
         gui, pb = self.server.gui, self.pb
         names = list(pb.methods)
+        # A fixed side bar: the 3D view keeps the whole window left of it (a floating panel hides the court's side).
+        gui.configure_theme(control_layout="fixed", control_width="medium", show_share_button=False)
         gui.add_markdown(f"**rllabel** · {pb.dataset or 'scene'} scene {pb.scene} · {pb.num_slots} labels")
         self.status = gui.add_markdown(self._status_text(0))
         with gui.add_folder("Playback"):
