@@ -84,7 +84,8 @@ def cmd_eval(args) -> None:
 
     methods = parse_methods(args.methods)
     ds = _load(args.dataset)
-    result = evaluate(ds, args.split, methods, args.out, seed=args.seed, log=lambda s: print(s, file=sys.stderr))
+    result = evaluate(ds, args.split, methods, args.out, seed=args.seed, log=lambda s: print(s, file=sys.stderr),
+                      yaw=args.yaw)
     from rllabel.evaluation.harness import format_table
 
     print(format_table(result))
@@ -262,6 +263,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="comma-separated: no, force-published, force, rl=CKPT, NAME=rl:CKPT")
     ev.add_argument("--out", default=None, help="folder for metrics.json, per_scene.csv, table.md, rollouts/")
     ev.add_argument("--seed", type=int, default=0)
+    ev.add_argument("--yaw", type=float, default=0.0, help="turn the viewer's head by YAW degrees (default: the authors' viewpoint)")
     ev.set_defaults(func=cmd_eval)
 
     tr = sub.add_parser("train", help="train the RL-Label agent with PPO")

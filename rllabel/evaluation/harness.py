@@ -100,13 +100,17 @@ def versions() -> dict:
 
 
 def evaluate(dataset, split: str, methods: list[tuple[str, str, str | None]], out_dir: str | None = None,
-             seed: int = 0, log=print) -> dict:
-    """Run every method on the split's scenes; returns the metrics.json content (and writes files)."""
+             seed: int = 0, log=print, yaw: float = 0.0) -> dict:
+    """Run every method on the split's scenes; returns the metrics.json content (and writes files).
+
+    ``yaw`` turns the viewer's head by that many degrees (the authors' viewpoint is 0): how a placement
+    survives a viewpoint it was not tuned or trained for.
+    """
     ids = split_indices(dataset, split)
     if not ids:
         raise RLLabelError(f"split {split!r} of {dataset.name} has no scenes")
     scenes = [dataset.scenes[i] for i in ids]
-    cfg = config_for(dataset)
+    cfg = config_for(dataset, yaw_range=(float(yaw), float(yaw))) if yaw else config_for(dataset)
     out = Path(out_dir) if out_dir else None
     if out:
         out.mkdir(parents=True, exist_ok=True)

@@ -644,8 +644,7 @@ def _heatmaps_for(page: Page, ev: EvalInput, name: str, m: dict, img: Path, opt:
         return f"{type(err).__name__}: {err}"
     if "critic" not in state:
         return f"{ck.name} holds no critic (only checkpoints written by rllabel train have one)"
-    if state.get("residual_force"):
-        return "the policy is a residual one (corrections to the force baseline); the heatmap tool replays plain policies only"
+    residual = bool(state.get("residual_force"))
     scenes = ev.metrics.get("scenes", [])
     if not scenes:
         return "no scenes"
@@ -677,7 +676,9 @@ def _heatmaps_for(page: Page, ev: EvalInput, name: str, m: dict, img: Path, opt:
     log(f"heatmaps {ev.key}/{name}: {done} labels in {time.perf_counter() - t0:.1f} s")
     page.p(f"{ev.key} / {name}: the critic's one-step look-ahead value r + γV(s') of every action on a "
            f"{opt.heatmap_grid} x {opt.heatmap_grid} grid of [-1, 1]², scene {scene}, decision {opt.heatmap_step}; "
-           "the other labels take the policy's actions.")
+           "the other labels take the policy's actions."
+           + (" The policy is a residual one: the grid is the correction added to the force baseline's action."
+              if residual else ""))
     page.row([(f"img/{fname}", f"{ev.key} {name}: label {label}, policy action "
                f"({hm['policy_action'][0]:+.2f}, {hm['policy_action'][1]:+.2f})") for fname, label, hm in srcs])
     return ""
