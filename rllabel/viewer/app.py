@@ -16,7 +16,7 @@ playback thread moves them. What a user sees:
 from __future__ import annotations
 
 import threading
-import time
+from pathlib import Path
 
 import numpy as np
 
@@ -152,12 +152,16 @@ class LabelViewer:
             self.reset_view = gui.add_button("Reset view")
         self.metrics_md = gui.add_markdown("")
         with gui.add_folder("Policy value", expand_by_default=False):
-            learned = [n for n, t in pb.methods.items() if t.checkpoint]
+            learned = [n for n, t in pb.methods.items() if t.checkpoint and Path(t.checkpoint).is_file()]
+            missing = [t.checkpoint for t in pb.methods.values() if t.checkpoint and not Path(t.checkpoint).is_file()]
+            note = "" if learned else "No learned method in this view (add rl=CKPT)."
+            if missing:
+                note += f" Checkpoint {missing[0]} (recorded in the evaluation) is not here: no heatmap for it."
             self.hm_method = gui.add_dropdown("Policy", learned or ["(no learned method)"])
             self.hm_label = gui.add_dropdown("Label", [self._slot_option(j) for j in range(pb.num_slots)])
             self.hm_button = gui.add_button("Value heatmap at this frame", disabled=not learned or self.heatmap_source is None)
             self.hm_clear = gui.add_button("Hide heatmap")
-            self.hm_status = gui.add_markdown("" if learned else "No learned method in this view (add rl=CKPT).")
+            self.hm_status = gui.add_markdown(note.strip())
 
         @self.play_button.on_click
         def _(_event) -> None:
@@ -341,11 +345,14 @@ class LabelViewer:
         method, slot = self.hm_method.value, int(str(self.hm_label.value).split()[0])
         frame = self.frame
         self.hm_status.content = f"computing the value heatmap of label {slot} at frame {frame}…"
+        self.hm_button.disabled = True  # one request at a time
         try:
             hm = self.heatmap_values(method, slot, frame)
         except RLLabelError as err:
             self.hm_status.content = f"**Cannot compute the heatmap:** {err}"
             return
+        finally:
+            self.hm_button.disabled = False
         self.draw_heatmap(hm, method, slot, frame)
 
     def heatmap_values(self, method: str, slot: int, frame: int) -> dict:
