@@ -11,6 +11,11 @@ import pytest
 
 from rllabel.data.trajectories import Trajectories
 
+CHROMIUM = "/usr/bin/chromium"
+"""Debian's chromium (``apt-get install -y chromium``; .ci/run installs it), driven by Playwright."""
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run"]
+
 
 def line_scene(num_objects: int = 4, frames: int = 76, spacing: float = 1.0, speed: float = 1.0, seed: int = 0):
     """Objects side by side along x, walking along +y: labels overlap on screen when spacing < panel width."""

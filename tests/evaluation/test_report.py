@@ -18,11 +18,8 @@ from rllabel.data.stats import scene_stats  # noqa: E402
 from rllabel.evaluation.harness import evaluate, parse_methods  # noqa: E402
 from rllabel.evaluation.report import ReportOptions, build_report  # noqa: E402
 from rllabel.geometry.metrics import METRICS  # noqa: E402
-from tests.conftest import line_scene  # noqa: E402
+from tests.conftest import CHROMIUM, CHROMIUM_ARGS, line_scene  # noqa: E402
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run"]
 TINY = ReportOptions(strip_frames=2, gif_frames=3, seg_frames=2, seg_scenes=1, progress=False)
 
 

@@ -1,8 +1,9 @@
-"""The shipped policies load safely and place labels sensibly on real test scenes.
+"""The shipped policies load safely and place labels well on the real NBA test scenes.
 
-They do not (yet) beat the tuned force baseline on every metric (README, RL section); what is checked
-here is what they do achieve on the NBA test scenes: far fewer occlusions than no management and far
-fewer leader crossings and less extra distance than the published Force baseline.
+On the six NBA test scenes the shipped policy beats the tuned force baseline on OCC and INT and stays within
+10 % of its extra distance (README, RL section: +4.29 m against +4.09 m; it does not beat it on DIST), and
+it has far fewer occlusions than no management and far fewer leader crossings and less extra distance than
+the published Force baseline.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import numpy as np
 import pytest
 import torch
 
+from rllabel.baselines.force import TUNED, ForceBaseline
 from rllabel.baselines.force_published import ForcePublished
 from rllabel.baselines.no_management import NoManagement
 from rllabel.data import data_root, load_dataset
@@ -39,7 +41,7 @@ def test_shipped_nba_policy_on_the_test_scenes():
         pytest.skip("the public NBA data is not present")
     ds = load_dataset("nba")
     cfg = config_for(ds)
-    ids = split_indices(ds, "test")[:3]
+    ids = split_indices(ds, "test")
     scenes = [ds.scenes[i] for i in ids]
     policy = load_policy(POLICIES / "nba.pt", cfg)
     rl_cfg = config_for(ds, **policy.env_overrides)
@@ -52,5 +54,8 @@ def test_shipped_nba_policy_on_the_test_scenes():
     rl = pooled(make_world(scenes, ds.kind, rl_cfg), policy)
     no = pooled(make_world(scenes, ds.kind, cfg), NoManagement())
     fp = pooled(make_world(scenes, ds.kind, cfg), ForcePublished(cfg.layout))
+    force = pooled(make_world(scenes, ds.kind, cfg), ForceBaseline(cfg, TUNED["nba"]))
     assert rl[0] < 0.5 * no[0]
     assert rl[1] < 0.5 * fp[1] and rl[2] < 0.5 * fp[2]
+    assert rl[0] < force[0] and rl[1] < force[1], f"rl OCC/INT {rl[:2]} vs force {force[:2]}"
+    assert rl[2] < 1.1 * force[2], f"rl DIST {rl[2]:.2f} m vs force {force[2]:.2f} m"

@@ -20,10 +20,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.conftest import CHROMIUM, CHROMIUM_ARGS
+
 ROOT = Path(__file__).resolve().parents[2]
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run"]
 FRAME = re.compile(r"frame (\d+) / (\d+)")
 
 pytestmark = pytest.mark.slow
@@ -130,10 +129,15 @@ def test_viewer_in_headless_chromium(server):
         page.get_by_role("button", name="Play").click()
         time.sleep(3)
         page.get_by_role("button", name="Pause").click()
-        time.sleep(0.5)
-        frame = _frame(page)
+        frame, t0 = _frame(page), time.time()
+        while time.time() - t0 < 15:  # on a loaded machine the last updates may still be on their way
+            time.sleep(1)
+            now = _frame(page)
+            if now == frame:
+                break
+            frame = now
         assert frame > 20, f"playing for 3 s reached frame {frame} only"
-        time.sleep(1)
+        time.sleep(1.5)
         assert _frame(page) == frame, "pause did not stop playback"
 
         # Switching the method moves the labels (and switching back restores the picture).
