@@ -110,6 +110,8 @@ def cmd_train(args) -> None:
         "epochs": args.epochs, "lr": args.lr, "residual": True if args.residual else None,
         "curriculum": ((0.0, 10 ** 6),) if args.no_curriculum else None, "workers": args.workers,
         "threads": args.threads, "offset_path_penalty": args.offset_path_penalty,
+        "critic_lookahead": tuple(float(x) for x in args.critic_lookahead.split(",") if x.strip())
+        if args.critic_lookahead else None,
     }.items() if v is not None}
     if args.yaw is not None:
         overrides["yaw_range"] = (-args.yaw, args.yaw)
@@ -130,6 +132,7 @@ def cmd_train(args) -> None:
             t["model"] = ModelConfig(**t["model"])
             t["curriculum"] = tuple(tuple(c) for c in t["curriculum"])
             t["yaw_range"], t["pitch_range"] = tuple(t["yaw_range"]), tuple(t["pitch_range"])
+            t["critic_lookahead"] = tuple(t.get("critic_lookahead", ()))
             cfg = replace(TrainConfig(**t), **{k: v for k, v in overrides.items() if k == "total_steps"})
     summary = train(ds, cfg, out, resume=bool(args.resume), progress=not args.no_progress,
                     log=lambda s: print(s, file=sys.stderr))
@@ -286,6 +289,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--offset-path-penalty", type=float, default=None, metavar="W",
                     help="rllabel's reward variant: penalty per metre a label moves relative to its object "
                          "(prices DIST; 0 = the paper's reward)")
+    tr.add_argument("--critic-lookahead", default=None, metavar="S1,S2",
+                    help="rllabel's asymmetric critic: it also sees the objects' recorded positions S1, S2 ... seconds "
+                         "ahead (the actor never does), e.g. 0.5,1.0")
     tr.add_argument("--residual", action="store_true",
                     help="rllabel's residual variant: learn corrections to the tuned force baseline's actions")
     tr.add_argument("--init-log-std", type=float, default=None, help="initial policy log std (before tanh)")

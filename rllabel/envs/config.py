@@ -74,6 +74,10 @@ class LabelEnvConfig:
     """Head yaw (degrees) drawn uniformly per episode; (0, 0) = the authors' fixed viewpoint."""
     pitch_range: tuple[float, float] = (45.0, 45.0)
     """Head pitch downwards (degrees) drawn uniformly per episode."""
+    critic_lookahead: tuple[float, ...] = ()
+    """rllabel's asymmetric critic (not the paper's; () = off): seconds ahead at which the critic, and only
+    the critic, also sees where each label's object and its neighbours' objects will be (the recorded
+    trajectories are known in training; an AR system would not know them, so the actor never sees this)."""
     residual_force: str | None = None
     """rllabel's residual variant (not the paper's): 'nba' or 'stu' makes every action a correction added
     to that data set's tuned force baseline, whose proposal is appended to each label's own observation.

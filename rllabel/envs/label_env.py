@@ -48,16 +48,17 @@ class LabelPlacementEnv(EnvBase):
         self.num_slots = bank.num_slots
         b, m, k = num_envs, self.num_slots, config.observation.num_neighbours
         agent_shape = (b, m)
+        obs_specs = {
+            "own": Unbounded(shape=(b, m, self.world.own_dim)),
+            "neighbours": Unbounded(shape=(b, m, k, NEIGHBOUR_DIM)),
+            "neighbour_mask": Binary(shape=(b, m, k), dtype=torch.bool),
+        }
+        if self.world.future_dim:  # the asymmetric critic's look-ahead (never read by the actor)
+            obs_specs["own_future"] = Unbounded(shape=(b, m, self.world.future_dim))
+            obs_specs["neighbour_future"] = Unbounded(shape=(b, m, k, self.world.future_dim))
         self.observation_spec = Composite(
             agents=Composite(
-                observation=Composite(
-                    {
-                        "own": Unbounded(shape=(b, m, self.world.own_dim)),
-                        "neighbours": Unbounded(shape=(b, m, k, NEIGHBOUR_DIM)),
-                        "neighbour_mask": Binary(shape=(b, m, k), dtype=torch.bool),
-                    },
-                    shape=agent_shape,
-                ),
+                observation=Composite(obs_specs, shape=agent_shape),
                 mask=Binary(shape=(b, m), dtype=torch.bool),
                 reward_terms=Composite({t: Unbounded(shape=(b, m, 1)) for t in REWARD_TERMS}, shape=agent_shape),
                 info=Composite(
@@ -121,6 +122,8 @@ class LabelPlacementEnv(EnvBase):
                 "own": _t(obs.self_features),
                 "neighbours": _t(obs.neighbours),
                 "neighbour_mask": torch.from_numpy(obs.neighbour_mask.copy()),
+                **({"own_future": _t(obs.own_future), "neighbour_future": _t(obs.neighbour_future)}
+                   if obs.own_future is not None else {}),
             },
             "mask": torch.from_numpy(obs.agent_mask.copy()),
             "reward_terms": {k: _t(v[..., None]) for k, v in terms.items()},

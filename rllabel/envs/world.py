@@ -36,6 +36,10 @@ class Observation:
     """[B, M] bool: the policy controls this label now (present and within the curriculum's count)."""
     present: np.ndarray
     """[B, M] bool: the slot holds an object now."""
+    own_future: np.ndarray | None = None
+    """Critic only (``critic_lookahead``): [B, M, 3H] the own object's future ray position relative to the label."""
+    neighbour_future: np.ndarray | None = None
+    """Critic only: [B, M, K, 3H] the same for each neighbour."""
 
 
 @dataclass
@@ -205,16 +209,27 @@ class LabelWorld:
         lay = cfg.layout
         oc = cfg.observation
 
-        def observe(env_ids, pos, vel, pres, offsets, rel):
+        lookahead = self._future_objects() if cfg.critic_lookahead else None
+
+        def observe(env_ids, pos, vel, pres, offsets, rel, *future):
             cam = self.camera.take(env_ids)
             label_pos = np.concatenate([pos + offsets, np.full(pos.shape[:-1] + (1,), lay.label_height)], -1)
             proj = project_state(cam, SceneState(label_pos, pos, pres), lay)
             vel3 = np.concatenate([vel, np.zeros(vel.shape[:-1] + (1,))], -1)
             lvel3 = vel3 + np.concatenate([rel, np.zeros(rel.shape[:-1] + (1,))], -1)
+            fut = None
+            if future:  # [B, H, M, 2] positions and [B, H, M] validity: project each horizon
+                f_pos, f_valid = future
+                projs = [project_state(cam, SceneState(label_pos, f_pos[:, h], f_valid[:, h]), lay)
+                         for h in range(f_pos.shape[1])]
+                fut = (np.stack([p.object_cam for p in projs]), np.stack([p.object_depth for p in projs]),
+                       f_valid.transpose(1, 0, 2))
             return build_observation(cam, proj, lvel3, vel3, pres, oc.num_neighbours, oc.depth_scale,
-                                     oc.velocity_scale, lay.panel_facing)
+                                     oc.velocity_scale, lay.panel_facing, fut)
 
-        self_feat, neigh, nmask = self._parallel(observe, pos, vel, pres, offsets, rel)
+        extra = lookahead if lookahead is not None else ()
+        parts = self._parallel(observe, pos, vel, pres, offsets, rel, *extra)
+        self_feat, neigh, nmask = parts[:3]
         if advance:
             self.history[:, :, 1:] = self.history[:, :, :-1]
             self.history[:, :, 0] = self_feat
@@ -227,8 +242,28 @@ class LabelWorld:
         own = self.history.reshape(self.num_envs, self.num_slots, -1)
         if self.force is not None:
             own = np.concatenate([own, self._force_proposal(fresh, advance)], -1)
-        self.obs = Observation(own.copy(), neigh, nmask, self.controlled_mask(pres), pres)
+        self.obs = Observation(own.copy(), neigh, nmask, self.controlled_mask(pres), pres,
+                               *(parts[3:] if lookahead is not None else ()))
         return self.obs
+
+    def _future_objects(self) -> tuple[np.ndarray, np.ndarray]:
+        """Object positions [B, H, M, 2] at each ``critic_lookahead`` time ahead, and whether the same object
+        is still in its slot then [B, H, M] (recorded trajectories are known in advance; only the critic sees this)."""
+        b = np.arange(self.num_envs)
+        last = self.bank.positions.shape[1] - 1
+        _, _, pres_now, occ_now = self._at(b, self.k)
+        pos_f, valid = [], []
+        for h in self.config.critic_lookahead:
+            ks = np.minimum(self.k + int(round(h / self.config.layout.physics_dt)), last)
+            p, _, pr, oc = self._at(b, ks)
+            pos_f.append(p)
+            valid.append(pr & pres_now & (oc == occ_now))
+        return np.stack(pos_f, 1), np.stack(valid, 1)
+
+    @property
+    def future_dim(self) -> int:
+        """Values per label (and per neighbour) of the critic-only look-ahead (0 without one)."""
+        return 3 * len(self.config.critic_lookahead)
 
     def _force_proposal(self, fresh, advance: bool) -> np.ndarray:
         """The tuned force baseline's action for every label now (residual variant only).

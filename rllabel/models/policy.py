@@ -24,6 +24,8 @@ from rllabel.models.encoder import NeighbourEncoder
 
 OBS = ("agents", "observation")
 OWN, NEIGH, NMASK = OBS + ("own",), OBS + ("neighbours",), OBS + ("neighbour_mask",)
+OWN_FUTURE, NEIGH_FUTURE = OBS + ("own_future",), OBS + ("neighbour_future",)
+"""The asymmetric critic's look-ahead (see LabelEnvConfig.critic_lookahead); the actor never reads them."""
 ACTION = ("agents", "action")
 VALUE = ("agents", "state_value")
 
@@ -60,12 +62,20 @@ class ActorNet(nn.Module):
 
 
 class CriticNet(nn.Module):
-    def __init__(self, own_dim: int, neigh_dim: int, cfg: ModelConfig):
+    """The value of a label's state; with ``future_dim`` (the asymmetric critic) it also reads where its own
+    and its neighbours' objects will be, appended to the own and neighbour features."""
+
+    def __init__(self, own_dim: int, neigh_dim: int, cfg: ModelConfig, future_dim: int = 0):
         super().__init__()
-        self.encoder = NeighbourEncoder(own_dim, neigh_dim, cfg.embed, cfg.heads, cfg.hidden, cfg.layers)
+        self.future_dim = future_dim
+        self.encoder = NeighbourEncoder(own_dim + future_dim, neigh_dim + future_dim, cfg.embed, cfg.heads,
+                                        cfg.hidden, cfg.layers)
         self.value = nn.Linear(self.encoder.out_dim, 1)
 
-    def forward(self, own, neighbours, mask):
+    def forward(self, own, neighbours, mask, own_future=None, neighbour_future=None):
+        if self.future_dim:
+            own = torch.cat([own, own_future], -1)
+            neighbours = torch.cat([neighbours, neighbour_future], -1)
         return self.value(self.encoder(own, neighbours, mask))
 
 
@@ -84,8 +94,10 @@ def make_actor(own_dim: int, neigh_dim: int, action_dim: int, cfg: ModelConfig =
     )
 
 
-def make_critic(own_dim: int, neigh_dim: int, cfg: ModelConfig = ModelConfig(), critic_own_key=OWN) -> ValueOperator:
-    return ValueOperator(CriticNet(own_dim, neigh_dim, cfg), in_keys=[critic_own_key, NEIGH, NMASK], out_keys=[VALUE])
+def make_critic(own_dim: int, neigh_dim: int, cfg: ModelConfig = ModelConfig(), future_dim: int = 0) -> ValueOperator:
+    """The critic; ``future_dim`` > 0 makes it asymmetric (it also reads the environment's look-ahead keys)."""
+    keys = [OWN, NEIGH, NMASK] + ([OWN_FUTURE, NEIGH_FUTURE] if future_dim else [])
+    return ValueOperator(CriticNet(own_dim, neigh_dim, cfg, future_dim), in_keys=keys, out_keys=[VALUE])
 
 
 # --- checkpoints --------------------------------------------------------------------------------------------

@@ -51,6 +51,9 @@ class TrainConfig:
     offset_path_penalty: float = 0.0
     """rllabel's DIST-pricing reward term per metre of label motion relative to its object (0 = the paper's
     reward; see RewardConfig.offset_path_penalty)."""
+    critic_lookahead: tuple[float, ...] = ()
+    """Asymmetric critic: seconds ahead at which the critic also sees the objects' recorded positions
+    (() = the paper's critic, which sees what the actor sees)."""
     seed: int = 0
     model: ModelConfig = field(default_factory=ModelConfig)
     yaw_range: tuple[float, float] = (0.0, 0.0)

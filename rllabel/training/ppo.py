@@ -113,11 +113,13 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
     env_cfg = config_for(dataset, yaw_range=cfg.yaw_range, pitch_range=cfg.pitch_range, residual_force=residual)
     if cfg.offset_path_penalty:
         env_cfg = replace(env_cfg, reward=replace(env_cfg.reward, offset_path_penalty=cfg.offset_path_penalty))
+    if cfg.critic_lookahead:
+        env_cfg = replace(env_cfg, critic_lookahead=tuple(cfg.critic_lookahead))
     val_ids = split_indices(dataset, "val")
     env = make_env(dataset, "train", num_envs=cfg.num_envs, seed=cfg.seed, config=env_cfg)
     dims = dims_from_env(env)
     actor = make_actor(*dims, cfg.model)
-    critic = make_critic(dims[0], dims[1], cfg.model)
+    critic = make_critic(dims[0], dims[1], cfg.model, env.world.future_dim)
     loss = ClipPPOLoss(actor, critic, clip_epsilon=cfg.clip, entropy_coeff=cfg.entropy, critic_coeff=cfg.value_coef,
                        loss_critic_type="smooth_l1", normalize_advantage=False)
     loss.set_keys(**KEYS)
@@ -131,7 +133,8 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
         if not ckpt_path.is_file():
             raise RLLabelError(f"nothing to resume in {out}: {STATE_FILE} not found")
         saved = torch.load(ckpt_path, map_location="cpu", weights_only=True)
-        if saved.get("dims") != list(dims) or saved.get("model") != asdict(cfg.model):
+        if (saved.get("dims") != list(dims) or saved.get("model") != asdict(cfg.model)
+                or tuple(saved.get("critic_lookahead", ())) != tuple(env_cfg.critic_lookahead)):
             raise RLLabelError(f"{ckpt_path} was trained with a different model or observation; start a new --out")
         actor.load_state_dict(saved["actor"])
         critic.load_state_dict(saved["critic"])
@@ -150,6 +153,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
             "step": state["step"], "iteration": state["iteration"], "best": state["best"],
             "wall_s": state["wall_s"], "torch_rng": torch.get_rng_state(),
             "np_rng": json.dumps(env.world.rng.bit_generator.state),
+            "critic_lookahead": list(env_cfg.critic_lookahead),
         }, ckpt_path)
 
     if cfg.warm_start_steps and not resume:
@@ -248,6 +252,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                     state["best"] = val["objective"]
                     atomic_save(policy_state(actor, dims, cfg.model, dataset.name, {
                         "critic": critic.state_dict(), "residual_force": residual or "",
+                        "critic_lookahead": list(env_cfg.critic_lookahead),
                         "train": {"step": state["step"], "iteration": state["iteration"], "seed": cfg.seed,
                                   "wall_s": state["wall_s"], "val": val}}), out / BEST_FILE)
             if writer is None:

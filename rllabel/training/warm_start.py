@@ -32,6 +32,7 @@ def collect_force_demos(dataset, env_cfg, gamma: float, repeats: int = 1, seed: 
     world.reset(scene_ids=np.arange(world.num_envs))
     policy.reset(world.num_envs, world.num_slots)
     own, neigh, nmask, act, rew, valid = [], [], [], [], [], []
+    own_f, neigh_f = [], []  # the asymmetric critic's look-ahead, when the configuration has one
     done = np.zeros(world.num_envs, bool)
     while not done.all():
         obs = world.obs
@@ -40,6 +41,8 @@ def collect_force_demos(dataset, env_cfg, gamma: float, repeats: int = 1, seed: 
         own.append(obs.self_features.astype(np.float32)); neigh.append(obs.neighbours.astype(np.float32))
         nmask.append(obs.neighbour_mask.copy()); act.append(a.astype(np.float32))
         rew.append(res.reward.astype(np.float32)); valid.append(obs.agent_mask.copy())
+        if obs.own_future is not None:
+            own_f.append(obs.own_future.astype(np.float32)); neigh_f.append(obs.neighbour_future.astype(np.float32))
         done = res.done
     rew = np.stack(rew, 1)  # [B, T, M]
     valid_a = np.stack(valid, 1)
@@ -49,11 +52,15 @@ def collect_force_demos(dataset, env_cfg, gamma: float, repeats: int = 1, seed: 
         running = rew[:, t] + gamma * running * valid_a[:, t]
         ret[:, t] = running
     sel = valid_a
-    return {
+    out = {
         "own": torch.from_numpy(np.stack(own, 1)[sel]), "neighbours": torch.from_numpy(np.stack(neigh, 1)[sel]),
         "neighbour_mask": torch.from_numpy(np.stack(nmask, 1)[sel]), "action": torch.from_numpy(np.stack(act, 1)[sel]),
         "return": torch.from_numpy(ret[sel]),
     }
+    if own_f:
+        out["own_future"] = torch.from_numpy(np.stack(own_f, 1)[sel])
+        out["neighbour_future"] = torch.from_numpy(np.stack(neigh_f, 1)[sel])
+    return out
 
 
 class _ZeroCorrection:
@@ -85,7 +92,8 @@ def warm_start(dataset, actor, critic, env_cfg, gamma: float, updates: int, batc
         idx = torch.randint(0, n, (min(batch, n),), generator=gen)
         loc, _ = actor_net(demos["own"][idx], demos["neighbours"][idx], demos["neighbour_mask"][idx])
         bc = ((torch.tanh(loc) - target[idx]) ** 2).mean()
-        v = critic_net(demos["own"][idx], demos["neighbours"][idx], demos["neighbour_mask"][idx])
+        future = (demos["own_future"][idx], demos["neighbour_future"][idx]) if "own_future" in demos else ()
+        v = critic_net(demos["own"][idx], demos["neighbours"][idx], demos["neighbour_mask"][idx], *future)
         vl = (((v - ret[idx]) / ret_scale) ** 2).mean()
         opt.zero_grad()
         (bc + vl).backward()

@@ -53,7 +53,6 @@ class LabelViewer:
         self.heatmap_source = heatmap_source
         """Callable (method name) -> (dataset, checkpoint) for heatmaps, or None when unavailable."""
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
-        self.requested_port = port
         self.frame = 0
         self._frame_f = 0.0
         self.playing = False
@@ -188,11 +187,11 @@ class LabelViewer:
 
         @self.side_by_side.on_update
         def _(_event) -> None:
-            self.show(self.frame, force=True)
+            self.show(self.frame)
 
         @self.highlight.on_update
         def _(_event) -> None:
-            self.show(self.frame, force=True)
+            self.show(self.frame)
 
         @self.reset_view.on_click
         def _(event) -> None:
@@ -239,7 +238,7 @@ class LabelViewer:
         if name not in self.pb.methods:
             raise RLLabelError(f"unknown method {name!r}")
         self.current = name
-        self.show(self.frame, force=True)
+        self.show(self.frame)
 
     def _loop(self) -> None:
         period = 1.0 / DISPLAY_FPS
@@ -270,7 +269,7 @@ class LabelViewer:
     def visible_methods(self) -> list[str]:
         return list(self.pb.methods) if self.side_by_side.value else [self.current]
 
-    def show(self, frame: int, force: bool = False, from_slider: bool = False) -> None:
+    def show(self, frame: int, from_slider: bool = False) -> None:
         """Put every node where it is at ``frame`` (clamped to the scene)."""
         pb = self.pb
         frame = int(np.clip(frame, 0, pb.num_frames - 1))

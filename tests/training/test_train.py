@@ -163,3 +163,27 @@ def test_bench_train_reports_throughput():
     row = result["rows"][0]
     assert row["workers"] == 1 and row["steps"] > 0 and row["label_decisions_per_s"] > 0
     assert format_train(result).splitlines()[-1].startswith("train_label_decisions_per_s: ")
+
+
+def test_asymmetric_critic_trains_and_its_heatmap_replays(tmp_path):
+    """--critic-lookahead: the critic reads the look-ahead, the actor does not (the policy loads and runs on
+    the plain observation), a resume with another look-ahead is refused, and the heatmap replays it."""
+    from dataclasses import replace
+
+    from rllabel.errors import RLLabelError
+    from rllabel.evaluation.heatmap import value_heatmap
+
+    ds = crowd()
+    cfg = _tiny(critic_lookahead=(0.3, 1.0), warm_start_steps=10)
+    summary = train(ds, cfg, tmp_path, progress=False, tensorboard=False)
+    assert summary["iterations"] == 2
+    state = torch.load(tmp_path / "best.pt", weights_only=True)
+    assert state["critic_lookahead"] == [0.3, 1.0]
+    policy = load_policy(tmp_path / "best.pt", env_config("nba"))
+    m = run_quick(make_world(ds.scenes[:2], ds.kind, env_config("nba")), policy, np.arange(2))
+    assert np.isfinite(m["OCC"]).all()
+    hm = value_heatmap(str(tmp_path / "best.pt"), ds, env_config("nba"), scene=0, label=1, step=2, grid=4)
+    assert np.isfinite(hm["values"]).all()
+    with pytest.raises(RLLabelError, match="different model or observation"):
+        train(ds, replace(cfg, critic_lookahead=(), total_steps=cfg.total_steps * 2), tmp_path, resume=True,
+              progress=False, tensorboard=False)

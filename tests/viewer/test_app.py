@@ -39,7 +39,7 @@ def test_nodes_follow_the_recording(viewer):
     viewer.show(10 ** 6)  # clamped to the last frame
     assert viewer.frame == pb.num_frames - 1
     viewer.side_by_side.value = True
-    viewer.show(5, force=True)
+    viewer.show(5)
     assert all(viewer.panels[m][0].visible for m in pb.methods)
     viewer.side_by_side.value = False
 
