@@ -17,6 +17,15 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--use-angle=swiftshader", "--ena
                  "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run"]
 
 
+def free_port() -> int:
+    """A loopback port nothing listens on now (for viewer servers under test)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 def line_scene(num_objects: int = 4, frames: int = 76, spacing: float = 1.0, speed: float = 1.0, seed: int = 0):
     """Objects side by side along x, walking along +y: labels overlap on screen when spacing < panel width."""
     rng = np.random.default_rng(seed)

@@ -99,7 +99,7 @@ def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, objec
     if future is None:
         return self_feat, neigh, mask
     f_cam, f_depth, f_valid = future
-    f_ray = ray_points(cam, f_cam, f_depth, depth_scale) * f_valid[..., None]  # [H, B, N, 3]
+    f_ray = ray_points(cam, f_cam, f_depth, depth_scale)  # [H, B, N, 3]; invalid ones are zeroed below
     own_future = ((f_ray - p_l[None]) * f_valid[..., None]).transpose(1, 2, 0, 3).reshape(b, n, -1)
     cand_ray = np.concatenate([f_ray, f_ray], 2)  # candidates j and N + j share object j's future
     cand_valid = np.concatenate([f_valid, f_valid], 2)

@@ -204,12 +204,12 @@ class LabelWorld:
         """
         cfg = self.config
         b = np.arange(self.num_envs)
-        pos, vel, pres, _ = self._at(b, self.k)
+        pos, vel, pres, occupant = self._at(b, self.k)
         offsets, rel = self.physics.offsets, self.physics.velocities
         lay = cfg.layout
         oc = cfg.observation
 
-        lookahead = self._future_objects() if cfg.critic_lookahead else None
+        lookahead = self._future_objects(pres, occupant) if cfg.critic_lookahead else None
 
         def observe(env_ids, pos, vel, pres, offsets, rel, *future):
             cam = self.camera.take(env_ids)
@@ -246,12 +246,11 @@ class LabelWorld:
                                *(parts[3:] if lookahead is not None else ()))
         return self.obs
 
-    def _future_objects(self) -> tuple[np.ndarray, np.ndarray]:
+    def _future_objects(self, pres_now: np.ndarray, occ_now: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Object positions [B, H, M, 2] at each ``critic_lookahead`` time ahead, and whether the same object
         is still in its slot then [B, H, M] (recorded trajectories are known in advance; only the critic sees this)."""
         b = np.arange(self.num_envs)
         last = self.bank.positions.shape[1] - 1
-        _, _, pres_now, occ_now = self._at(b, self.k)
         pos_f, valid = [], []
         for h in self.config.critic_lookahead:
             ks = np.minimum(self.k + int(round(h / self.config.layout.physics_dt)), last)
@@ -295,7 +294,7 @@ class LabelWorld:
         delta_v = np.where(moved, a * cfg.move_unit, 0.0)
         force = np.zeros((self.num_envs, nsub, self.num_slots, 2))
         force[:, 0] = self.physics.impulse_force(delta_v)
-        offsets_before = self.physics.offsets.copy()
+        offsets_before = self.physics.offsets.copy() if cfg.reward.offset_path_penalty else None
         ks = self.k[:, None] + np.arange(1, nsub + 1)[None]
         pos, vel, pres, occ = self._at(b_all, ks)
         mocap = mocap_positions(pos, pres)

@@ -92,12 +92,13 @@ class Playback:
         return out
 
 
-def _track(name: str, object_pos, present, offsets, cam_pos, cam_rot, layout: Layout, checkpoint=None) -> MethodTrack:
+def _track(name: str, object_pos, present, offsets, rel_vel, cam_pos, cam_rot, layout: Layout,
+           checkpoint=None) -> MethodTrack:
     cam = Camera(np.asarray(cam_pos, float)[None], np.asarray(cam_rot, float)[None])
     t, m, _ = offsets.shape
     label_pos = np.concatenate([object_pos + offsets, np.full((t, m, 1), layout.label_height)], -1)
     events = frame_events(cam, object_pos, present, offsets, layout)
-    metrics = scene_metrics(cam, object_pos, present, offsets, np.zeros_like(offsets), layout, layout.physics_dt)
+    metrics = scene_metrics(cam, object_pos, present, offsets, rel_vel, layout, layout.physics_dt)
     metrics = {k: v for k, v in metrics.items() if not k.startswith("_")}
     return MethodTrack(name, label_pos, offsets, events, metrics, checkpoint)
 
@@ -151,7 +152,8 @@ def from_eval_dir(folder, scene: int | None = None, methods: str | None = None) 
         elif obj.shape != base["obj"].shape or not np.allclose(obj, base["obj"]):
             raise RLLabelError(f"{path} does not show the same players as the other methods' rollouts of scene {scene}")
         ckpt = meta["methods"][name].get("checkpoint") if isinstance(meta["methods"][name], dict) else None
-        tracks[name] = _track(name, obj, pres, off, base["cam_pos"], base["cam_rot"], base["layout"], ckpt)
+        rel = ro.get("rel_vel", np.zeros_like(off))
+        tracks[name] = _track(name, obj, pres, off, rel, base["cam_pos"], base["cam_rot"], base["layout"], ckpt)
     kind = "campus" if meta.get("dataset") == "stu" else "court"
     teams, scene_meta = _scene_info(meta.get("dataset"), scene)
     return Playback(str(meta.get("dataset", "")), scene, kind, base["dt"], base["obj"], base["pres"],
@@ -195,7 +197,8 @@ def run_live(dataset, scene: int | None = None, methods: str = "no,force") -> Pl
         if base is None:
             base = dict(obj=rec.object_pos[0, :t], pres=rec.present[0, :t], occupant=rec.occupant[0, :t],
                         cam_pos=rec.cam_pos[0], cam_rot=rec.cam_rot[0])
-        tracks[name] = _track(name, base["obj"], base["pres"], rec.offsets[0, :t], base["cam_pos"], base["cam_rot"],
+        tracks[name] = _track(name, base["obj"], base["pres"], rec.offsets[0, :t], rec.rel_vel[0, :t],
+                              base["cam_pos"], base["cam_rot"],
                               cfg.layout, ckpt)
     sc = dataset.scenes[scene]
     return Playback(dataset.name, scene, dataset.kind, cfg.layout.physics_dt, base["obj"], base["pres"],

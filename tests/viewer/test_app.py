@@ -10,20 +10,14 @@ import pytest
 from rllabel.data.registry import Dataset
 from rllabel.errors import RLLabelError
 from rllabel.viewer import run_live, serve
-from tests.conftest import line_scene
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from tests.conftest import free_port, line_scene
 
 
 @pytest.fixture(scope="module")
 def viewer():
     ds = Dataset("tiny-court", "court", [line_scene(4, frames=51, spacing=0.7)], {"train": [], "val": [], "test": [0]},
                  synthetic=True)
-    v = serve(run_live(ds, 0, "no,force"), port=_free_port())
+    v = serve(run_live(ds, 0, "no,force"), port=free_port())
     yield v
     v.stop()
 
@@ -66,7 +60,7 @@ def test_bad_gui_requests(viewer):
 
 def test_stop_frees_the_port():
     ds = Dataset("tiny-court", "court", [line_scene(2, frames=21)], {"train": [], "val": [], "test": [0]}, synthetic=True)
-    port = _free_port()
+    port = free_port()
     v = serve(run_live(ds, 0, "no"), port=port)
     assert v.port == port
     v.stop()

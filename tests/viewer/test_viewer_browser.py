@@ -20,18 +20,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.conftest import CHROMIUM, CHROMIUM_ARGS
+from tests.conftest import CHROMIUM, CHROMIUM_ARGS, free_port
 
 ROOT = Path(__file__).resolve().parents[2]
 FRAME = re.compile(r"frame (\d+) / (\d+)")
 
 pytestmark = pytest.mark.slow
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _port_is_free(port: int) -> bool:
@@ -58,7 +52,7 @@ def server():
         pytest.fail("the public NBA data is missing from ../shared/data (CI has it)")
     if not Path(CHROMIUM).is_file():
         pytest.fail(f"{CHROMIUM} is missing: install it with 'apt-get install -y chromium' (.ci/run does this)")
-    port = _free_port()
+    port = free_port()
     cmd = [sys.executable, "-m", "rllabel.cli", "view", "--dataset", "nba", "--scene", "0", "--port", str(port),
            "--methods", f"no,force,rl={ROOT / 'policies' / 'nba.pt'}"]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
