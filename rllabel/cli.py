@@ -110,6 +110,9 @@ def cmd_train(args) -> None:
         "epochs": args.epochs, "lr": args.lr, "residual": True if args.residual else None,
         "curriculum": ((0.0, 10 ** 6),) if args.no_curriculum else None, "workers": args.workers,
         "threads": args.threads, "offset_path_penalty": args.offset_path_penalty,
+        "teacher_passes": args.teacher_passes, "teacher_prediction": args.teacher,
+        "teacher_horizon": args.teacher_horizon, "teacher_updates": args.teacher_updates,
+        "residual_dead_band": args.dead_band,
         "critic_lookahead": tuple(float(x) for x in args.critic_lookahead.split(",") if x.strip())
         if args.critic_lookahead else None,
     }.items() if v is not None}
@@ -263,7 +266,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--dataset", default="nba", help="nba, stu, synthetic-court, synthetic-campus or a PATH")
     ev.add_argument("--split", default="test", choices=["test", "val", "train", "all"])
     ev.add_argument("--methods", default="no,force-published,force",
-                    help="comma-separated: no, force-published, force, rl=CKPT, NAME=rl:CKPT")
+                    help="comma-separated: no, force-published, force, lookahead[-wide][-oracle], rl=CKPT, NAME=rl:CKPT")
     ev.add_argument("--out", default=None, help="folder for metrics.json, per_scene.csv, table.md, rollouts/")
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--yaw", type=float, default=0.0, help="turn the viewer's head by YAW degrees (default: the authors' viewpoint)")
@@ -294,6 +297,16 @@ def build_parser() -> argparse.ArgumentParser:
                          "ahead (the actor never does), e.g. 0.5,1.0")
     tr.add_argument("--residual", action="store_true",
                     help="rllabel's residual variant: learn corrections to the tuned force baseline's actions")
+    tr.add_argument("--teacher-passes", type=int, default=None, metavar="N",
+                    help="rllabel's distillation (with --residual): N DAgger passes of the look-ahead teacher "
+                         "before PPO (--total-steps 0: the distilled actor is the result)")
+    tr.add_argument("--teacher", default=None, choices=["constant-velocity", "recorded"],
+                    help="how the teacher predicts the objects (default constant-velocity: what an AR system "
+                         "knows; recorded: the recording's future, privileged)")
+    tr.add_argument("--teacher-horizon", type=int, default=None, metavar="D", help="decisions the teacher looks ahead (6)")
+    tr.add_argument("--teacher-updates", type=int, default=None, metavar="U", help="regression updates per pass (1000)")
+    tr.add_argument("--dead-band", type=float, default=None, metavar="X",
+                    help="residual variant: corrections shorter than X count as zero (0 = off)")
     tr.add_argument("--init-log-std", type=float, default=None, help="initial policy log std (before tanh)")
     tr.add_argument("--no-curriculum", action="store_true", help="control every label from the start")
     tr.add_argument("--workers", type=int, default=None, help="collector processes (TorchRL MultiSyncCollector)")

@@ -289,6 +289,8 @@ class LabelWorld:
         controlled = self.obs.agent_mask
         a = np.clip(np.nan_to_num(np.asarray(actions, float), nan=0.0), -1.0, 1.0)
         if self.force is not None:  # residual variant: the action corrects the force proposal
+            if cfg.residual_dead_band:
+                a = np.where(np.linalg.norm(a, axis=-1, keepdims=True) < cfg.residual_dead_band, 0.0, a)
             a = np.clip(self.force_action + a, -1.0, 1.0)
         moved = (np.abs(a) >= cfg.no_move_threshold) & controlled[..., None]
         delta_v = np.where(moved, a * cfg.move_unit, 0.0)

@@ -32,7 +32,9 @@ PAPER_TABLE2 = {
 """The paper's Table 2 (OCC, INT, DIST m): 'force' is its plane Hedgehog Force baseline."""
 CALIBRATION_NBA = {"no": (0.255, 0.0, 0.0), "force-published": (0.048, 0.156, 11.4)}
 """The authors' geometry and Force baseline re-run on the NBA test scenes (REFERENCE.md)."""
-BUILTIN_METHODS = ("no", "force-published", "force")
+LOOKAHEAD_METHODS = ("lookahead", "lookahead-oracle", "lookahead-wide", "lookahead-wide-oracle")
+"""The look-ahead planner (rllabel.training.teacher): default or wide search; '-oracle' reads the recording's future."""
+BUILTIN_METHODS = ("no", "force-published", "force") + LOOKAHEAD_METHODS
 
 
 def parse_methods(spec: str) -> list[tuple[str, str, str | None]]:
@@ -70,6 +72,12 @@ def make_policy(kind: str, config, dataset_name: str, checkpoint: str | None = N
         from rllabel.baselines.force import TUNED, ForceBaseline
 
         return ForceBaseline(config, TUNED["stu" if dataset_name == "stu" else "nba"])
+    if kind in LOOKAHEAD_METHODS:
+        from rllabel.training.teacher import LookaheadPolicy, TeacherConfig
+
+        search = dict(horizon=10, radii=(0.33, 1.0)) if "-wide" in kind else {}
+        prediction = "recorded" if kind.endswith("-oracle") else "constant-velocity"
+        return LookaheadPolicy(dataset_name, TeacherConfig(prediction=prediction, **search), kind)
     if kind == "rl":
         from rllabel.models.policy import load_policy
 

@@ -26,7 +26,8 @@ def value_heatmap(checkpoint: str, dataset, env_cfg, scene: int, label: int, ste
     actor, dims, cfg = actor_from_state(state, checkpoint)
     residual = state.get("residual_force") or None
     if residual:  # the residual variant's observation carries the force proposal; its actions correct it
-        env_cfg = replace(env_cfg, residual_force=residual)
+        env_cfg = replace(env_cfg, residual_force=residual,
+                          residual_dead_band=float(state.get("residual_dead_band", 0.0)))
     lookahead = tuple(float(h) for h in state.get("critic_lookahead", ()))
     if lookahead:  # an asymmetric critic reads the look-ahead too: the replay must compute it
         env_cfg = replace(env_cfg, critic_lookahead=lookahead)
@@ -41,7 +42,7 @@ def value_heatmap(checkpoint: str, dataset, env_cfg, scene: int, label: int, ste
         raise RLLabelError(f"label {label} does not exist (slots 0-{world.num_slots - 1})")
     if not 0 <= step < int(world.bank.num_decisions[0]):
         raise RLLabelError(f"step {step} is outside the scene's {int(world.bank.num_decisions[0])} decisions")
-    policy = LearnedPolicy(actor, residual_force=residual)
+    policy = LearnedPolicy(actor, residual_force=residual, residual_dead_band=env_cfg.residual_dead_band)
     world.reset(scene_ids=np.zeros(n, int))
     for _ in range(step):
         world.step(policy(world.obs, None))

@@ -44,6 +44,8 @@ def make_world(scenes, kind: str, config: LabelEnvConfig, seed: int = 0, num_slo
 def record(world: LabelWorld, policy, keep_observations: bool = False) -> Recording:
     """Run ``policy`` on every environment of ``world`` (env i plays scene i) from start to end."""
     b = world.num_envs
+    if hasattr(policy, "bind"):  # planners that simulate ahead need the world itself
+        policy.bind(world)
     world.reset(scene_ids=np.arange(b))
     policy.reset(b, world.num_slots)
     steps_per_decision = world.config.physics_steps_per_decision

@@ -142,10 +142,12 @@ class LearnedPolicy:
     control_period = 5
     square_half = None
 
-    def __init__(self, actor, name: str = "rl", residual_force: str | None = None):
+    def __init__(self, actor, name: str = "rl", residual_force: str | None = None, residual_dead_band: float = 0.0):
         self.actor = actor.eval()
         self.name = name
         self.env_overrides = {"residual_force": residual_force} if residual_force else {}
+        if residual_force and residual_dead_band:
+            self.env_overrides["residual_dead_band"] = float(residual_dead_band)
         """Environment settings the policy was trained with and must be evaluated with."""
 
     def reset(self, num_envs: int, num_slots: int) -> None:
@@ -176,4 +178,4 @@ def load_policy(path, env_config=None, name: str = "rl") -> LearnedPolicy:
         expect = (env_config.observation.frame_stack * SELF_DIM + (2 if residual else 0), NEIGHBOUR_DIM, 2)
         if tuple(dims) != expect:
             raise RLLabelError(f"checkpoint {path} expects observations {dims}, this configuration gives {expect}")
-    return LearnedPolicy(actor, name, residual)
+    return LearnedPolicy(actor, name, residual, float(state.get("residual_dead_band", 0.0)))

@@ -54,6 +54,18 @@ class TrainConfig:
     critic_lookahead: tuple[float, ...] = ()
     """Asymmetric critic: seconds ahead at which the critic also sees the objects' recorded positions
     (() = the paper's critic, which sees what the actor sees)."""
+    residual_dead_band: float = 0.0
+    """Residual variant: corrections shorter than this count as zero (see LabelEnvConfig.residual_dead_band)."""
+    teacher_passes: int = 0
+    """rllabel's distillation (residual only; 0 = off): DAgger passes of the look-ahead teacher
+    (``rllabel.training.teacher``) before PPO; the actor is regressed on the teacher's corrections."""
+    teacher_prediction: str = "constant-velocity"
+    """How the teacher predicts the objects: 'constant-velocity' (what an AR system knows) or 'recorded'
+    (the recording's future, a privileged teacher)."""
+    teacher_horizon: int = 6
+    """Decisions the teacher simulates ahead per candidate."""
+    teacher_updates: int = 1000
+    """Regression updates (batch 1024) on all the data so far after each teacher pass."""
     seed: int = 0
     model: ModelConfig = field(default_factory=ModelConfig)
     yaw_range: tuple[float, float] = (0.0, 0.0)

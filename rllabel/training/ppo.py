@@ -102,6 +102,64 @@ def validation_score(dataset, actor, env_cfg, scene_ids) -> dict:
     return out
 
 
+def policy_env(env_cfg) -> dict:
+    """The environment settings a policy checkpoint must be evaluated with (read back by ``load_policy``)."""
+    return {"residual_force": env_cfg.residual_force or "", "residual_dead_band": float(env_cfg.residual_dead_band)}
+
+
+def run_distillation(dataset, actor, critic, env_cfg, cfg: TrainConfig, dims, out: Path, state: dict, log) -> list:
+    """The teacher's DAgger passes (``distill.py``), each followed by a validation that may write ``best.pt``.
+
+    Each finished pass is saved (``distill.pt``: weights, the aggregated data set, the history), so a run
+    killed during distillation resumes at its next pass; a run already past distillation skips it.
+    """
+    from rllabel.training.distill import distill
+    from rllabel.training.teacher import TeacherConfig
+
+    path = out / "distill.pt"
+    start = {"pass": 0, "data": None, "history": []}
+    if path.is_file():
+        saved = torch.load(path, map_location="cpu", weights_only=True)
+        if saved.get("dims") != list(dims) or saved.get("model") != asdict(cfg.model):
+            raise RLLabelError(f"{path} was written for a different model; start a new --out")
+        start = {"pass": int(saved["pass"]), "data": saved["data"], "history": json.loads(saved["history"])}
+        if start["pass"] >= cfg.teacher_passes:  # distillation finished; the weights are the run's own
+            return start["history"]
+        log(f"resuming distillation after pass {start['pass']} of {cfg.teacher_passes}")
+        actor.load_state_dict(saved["actor"])
+        critic.load_state_dict(saved["critic"])
+        state["best"] = min([state["best"]] + [h["val/objective"] for h in start["history"] if "val/objective" in h])
+    val_ids = split_indices(dataset, "val")
+    t0 = time.perf_counter()
+
+    def after_pass(p, rec, data):
+        val = validation_score(dataset, actor, env_cfg, val_ids)
+        log(f"  validation after pass {p + 1}: objective {val['objective']:.4f} (OCC {val['OCC']:.4f}, "
+            f"INT {val['INT']:.4f}, DIST {val['DIST_m']:+.2f} m)")
+        if val["objective"] < state["best"]:
+            state["best"] = val["objective"]
+            atomic_save(policy_state(actor, dims, cfg.model, dataset.name, {
+                "critic": critic.state_dict(), **policy_env(env_cfg), "critic_lookahead": [],
+                "train": {"step": 0, "distill_pass": p + 1, "seed": cfg.seed,
+                          "wall_s": state["wall_s"] + time.perf_counter() - t0, "val": val}}), out / BEST_FILE)
+        rec = {**rec, **{f"val/{k}": v for k, v in val.items()}}
+        atomic_save({"dims": list(dims), "model": asdict(cfg.model), "pass": p + 1, "actor": actor.state_dict(),
+                     "critic": critic.state_dict(), "data": data,
+                     "history": json.dumps(start["history"] + history_so_far + [rec])}, path)
+        history_so_far.append(rec)
+        return rec
+
+    history_so_far: list = []
+    teacher = TeacherConfig(horizon=cfg.teacher_horizon, prediction=cfg.teacher_prediction)
+    distill(dataset, actor, critic, env_cfg, teacher, cfg.teacher_passes, cfg.teacher_updates, gamma=cfg.gamma,
+            seed=cfg.seed, log=log, after_pass=after_pass, start_pass=start["pass"], data=start["data"])
+    state["wall_s"] += time.perf_counter() - t0
+    history = start["history"] + history_so_far
+    with open(out / "distill.json", "w") as f:
+        json.dump(history, f, indent=1)
+    return history
+
+
 def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress: bool = True,
           log=print, tensorboard: bool = True) -> dict:
     """Train a policy on ``dataset``'s train scenes; returns a summary (also written to ``summary.json``)."""
@@ -110,7 +168,10 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     residual = ("stu" if dataset.kind == "campus" else "nba") if cfg.residual else None
-    env_cfg = config_for(dataset, yaw_range=cfg.yaw_range, pitch_range=cfg.pitch_range, residual_force=residual)
+    if cfg.teacher_passes and not cfg.residual:
+        raise RLLabelError("the look-ahead teacher corrects the force baseline: --teacher-passes needs --residual")
+    env_cfg = config_for(dataset, yaw_range=cfg.yaw_range, pitch_range=cfg.pitch_range, residual_force=residual,
+                         residual_dead_band=cfg.residual_dead_band if residual else 0.0)
     if cfg.offset_path_penalty:
         env_cfg = replace(env_cfg, reward=replace(env_cfg.reward, offset_path_penalty=cfg.offset_path_penalty))
     if cfg.critic_lookahead:
@@ -129,7 +190,10 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
     optim = torch.optim.Adam(loss.parameters(), lr=cfg.lr)
     state = {"step": 0, "iteration": 0, "best": math.inf, "wall_s": 0.0, "history": []}
     ckpt_path = out / STATE_FILE
-    if resume:
+    resume_distillation = resume and not ckpt_path.is_file() and (out / "distill.pt").is_file()
+    if resume_distillation:
+        log(f"resuming the distillation saved in {out / 'distill.pt'}")
+    elif resume:
         if not ckpt_path.is_file():
             raise RLLabelError(f"nothing to resume in {out}: {STATE_FILE} not found")
         saved = torch.load(ckpt_path, map_location="cpu", weights_only=True)
@@ -165,9 +229,12 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
             with torch.no_grad():
                 actor.module[0].module.log_std.fill_(cfg.warm_start_log_std)
         atomic_save(policy_state(actor, dims, cfg.model, dataset.name, {"train": {"step": 0, "warm_start": True},
-                                                                          "residual_force": residual or ""}),
+                                                                          **policy_env(env_cfg)}),
                     out / "warm_start.pt")
-    env.world.num_controlled = controlled_at(cfg, state["step"] / cfg.total_steps)
+    if cfg.teacher_passes:
+        state["distill"] = run_distillation(dataset, actor, critic, env_cfg, cfg, dims, out, state, log)
+        save_state()
+    env.world.num_controlled = controlled_at(cfg, state["step"] / max(cfg.total_steps, 1))
     collector = make_collector(dataset, env, actor, env_cfg, cfg)
     csv_path = out / "progress.csv"
     new_csv = not csv_path.exists() or not resume
@@ -196,7 +263,8 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
     signal.signal(signal.SIGINT, on_sigint)
     t_start = time.perf_counter() - state["wall_s"]
     try:
-        for data in collector:
+        # --total-steps 0 after a distillation: the distilled actor is the result, no PPO.
+        for data in (collector if state["step"] < cfg.total_steps else ()):
             t_iter = time.perf_counter()
             if data.batch_dims > 2:  # several workers: [workers, envs, time] -> [envs, time]
                 data = data.reshape(-1, data.shape[-1])
@@ -251,7 +319,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                 if val["objective"] < state["best"]:
                     state["best"] = val["objective"]
                     atomic_save(policy_state(actor, dims, cfg.model, dataset.name, {
-                        "critic": critic.state_dict(), "residual_force": residual or "",
+                        "critic": critic.state_dict(), **policy_env(env_cfg),
                         "critic_lookahead": list(env_cfg.critic_lookahead),
                         "train": {"step": state["step"], "iteration": state["iteration"], "seed": cfg.seed,
                                   "wall_s": state["wall_s"], "val": val}}), out / BEST_FILE)

@@ -1,0 +1,113 @@
+"""Distil the look-ahead teacher into the residual actor (DAgger), before or instead of PPO.
+
+The teacher (``teacher.py``) knows the recorded future; the actor sees only what an AR system would. Each
+pass plays the train scenes, at every decision asks the teacher for its corrections at the state actually
+visited, and adds (observation, correction) pairs to a growing data set; the actor is then regressed on all
+of it. Pass 0 executes the teacher's own actions; later passes execute the actor's (DAgger: the actor learns
+to recover from the states its own mistakes lead to). The critic is regressed on the discounted returns of
+the executed actions, so PPO can start from it.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import torch
+
+from rllabel.envs import split_indices
+from rllabel.evaluation.rollout import make_world
+from rllabel.models.policy import LearnedPolicy
+from rllabel.training.teacher import LookaheadTeacher, TeacherConfig
+
+
+def collect_teacher_pass(dataset, env_cfg, teacher_cfg: TeacherConfig, actor=None, gamma: float = 0.995,
+                         seed: int = 0) -> dict:
+    """One pass over the train scenes: observations, the teacher's corrections, and returns.
+
+    ``actor`` None executes the teacher's corrections; otherwise the actor's (deterministic) ones.
+    """
+    ids = split_indices(dataset, "train")
+    world = make_world([dataset.scenes[i] for i in ids], dataset.kind, env_cfg, seed=seed)
+    world.reset(scene_ids=np.arange(world.num_envs))
+    teacher = LookaheadTeacher(world, teacher_cfg)
+    student = LearnedPolicy(actor) if actor is not None else None
+    own, neigh, nmask, target, rew, valid, gain, gains, cands = [], [], [], [], [], [], [], [], []
+    done = np.zeros(world.num_envs, bool)
+    while not done.all():
+        obs = world.obs
+        corr, g = teacher.plan()
+        act = corr if student is None else student(obs, world.view())
+        own.append(obs.self_features.astype(np.float32)); neigh.append(obs.neighbours.astype(np.float32))
+        nmask.append(obs.neighbour_mask.copy()); target.append(corr.astype(np.float32))
+        valid.append(obs.agent_mask.copy()); gain.append(g.astype(np.float32))
+        gains.append(teacher.last_gains.astype(np.float32)); cands.append(teacher.last_candidates.astype(np.float32))
+        res = world.step(act)
+        rew.append(res.reward.astype(np.float32))
+        done = res.done
+    rew, valid_a = np.stack(rew, 1), np.stack(valid, 1)
+    ret = np.zeros_like(rew)
+    running = np.zeros(rew[:, 0].shape, np.float32)
+    for t in range(rew.shape[1] - 1, -1, -1):
+        running = rew[:, t] + gamma * running * valid_a[:, t]
+        ret[:, t] = running
+    sel = valid_a
+    return {"own": torch.from_numpy(np.stack(own, 1)[sel]), "neighbours": torch.from_numpy(np.stack(neigh, 1)[sel]),
+            "neighbour_mask": torch.from_numpy(np.stack(nmask, 1)[sel]),
+            "target": torch.from_numpy(np.stack(target, 1)[sel]), "return": torch.from_numpy(ret[sel]),
+            "gain": torch.from_numpy(np.stack(gain, 1)[sel]),
+            "candidate_gains": torch.from_numpy(np.stack(gains, 1)[sel]),
+            "candidates": torch.from_numpy(np.stack(cands, 1)[sel])}
+
+
+def fit(actor, critic, data: dict, updates: int, batch: int = 1024, lr: float = 1e-3, seed: int = 0) -> dict:
+    """Regress the actor's deterministic action on the teacher's corrections, the critic on the returns."""
+    actor_net, critic_net = actor.module[0].module, critic.module
+    params = list(actor_net.parameters()) + list(critic_net.parameters())
+    opt = torch.optim.Adam(params, lr=lr)
+    n = data["own"].shape[0]
+    target = data["target"].clamp(-0.97, 0.97)
+    ret = data["return"][:, None]
+    ret_scale = float(ret.abs().mean()) + 1e-6
+    gen = torch.Generator().manual_seed(seed)
+    bc = vl = torch.zeros(())
+    for _ in range(updates):
+        idx = torch.randint(0, n, (min(batch, n),), generator=gen)
+        loc, _ = actor_net(data["own"][idx], data["neighbours"][idx], data["neighbour_mask"][idx])
+        bc = ((torch.tanh(loc) - target[idx]) ** 2).mean()
+        v = critic_net(data["own"][idx], data["neighbours"][idx], data["neighbour_mask"][idx])
+        vl = (((v - ret[idx]) / ret_scale) ** 2).mean()
+        opt.zero_grad()
+        (bc + vl).backward()
+        torch.nn.utils.clip_grad_norm_(params, 1.0)
+        opt.step()
+    return {"bc_mse": float(bc.detach()), "value_mse": float(vl.detach()), "samples": n}
+
+
+def distill(dataset, actor, critic, env_cfg, teacher_cfg: TeacherConfig, passes: int, updates: int,
+            gamma: float = 0.995, seed: int = 0, log=print, after_pass=None, start_pass: int = 0,
+            data: dict | None = None) -> list[dict]:
+    """``passes`` DAgger passes (pass 0 with the teacher driving); returns one record per pass.
+
+    ``after_pass(i, record, data)`` is called after each pass's fit (validation and checkpoints live
+    there); ``start_pass`` and ``data`` continue an interrupted distillation.
+    """
+    history = []
+    for p in range(start_pass, passes):
+        t0 = time.perf_counter()
+        new = collect_teacher_pass(dataset, env_cfg, teacher_cfg, actor if p else None, gamma, seed + p)
+        t_collect = time.perf_counter() - t0
+        data = new if data is None else {k: torch.cat([data[k], new[k]]) for k in data}
+        actor.train()
+        stats = fit(actor, critic, data, updates, seed=seed + p)
+        actor.eval()
+        moved = float((new["target"].abs().sum(-1) > 0).float().mean())
+        rec = {"pass": p, "collect_s": t_collect, "fit_s": time.perf_counter() - t0 - t_collect,
+               "teacher_moves": moved, "teacher_gain": float(new["gain"].mean()), **stats}
+        log(f"distil pass {p + 1}/{passes}: {stats['samples']:,} samples, teacher corrects {moved:.0%} of "
+            f"decisions, action MSE {stats['bc_mse']:.4f}, value MSE {stats['value_mse']:.3f} "
+            f"({t_collect:.0f} s collect, {rec['fit_s']:.0f} s fit)")
+        if after_pass is not None:
+            rec = after_pass(p, rec, data) or rec
+        history.append(rec)
+    return history

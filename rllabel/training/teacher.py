@@ -1,0 +1,163 @@
+"""A look-ahead teacher: one step of policy improvement over the tuned force baseline, using the recording.
+
+Why: PPO's advantage estimates on these rewards say little about a single label's action (README, the RL
+section), so the learned policies stay at the force baseline's level. The recorded trajectories are known
+in training, so a much sharper signal is available there: branch the simulation, let one label try each of
+a few corrections to the force baseline's action while everything else follows the baseline, play the
+next ``horizon`` decisions from the recording, and keep, per label, the correction with the best team
+return. This is the rollout algorithm of approximate dynamic programming (the base policy is the force
+baseline); it sees the future, so it is a teacher for training (``distill``) and a yardstick of what the
+label dynamics allow, never a method an AR system could run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+
+import numpy as np
+
+from rllabel.envs.scene_bank import SceneBank
+from rllabel.errors import RLLabelError
+from rllabel.envs.world import LabelWorld, Observation
+
+
+@dataclass(frozen=True)
+class TeacherConfig:
+    horizon: int = 6
+    """Decisions simulated ahead for each candidate (6 = 0.6 s)."""
+    radii: tuple[float, ...] = (0.5,)
+    """Magnitudes of the candidate corrections (fractions of a full action)."""
+    directions: int = 8
+    """Directions per magnitude."""
+    brake: bool = True
+    """Also try the action that stops the label relative to its object."""
+    prediction: str = "recorded"
+    """How the branches move the objects: 'recorded' (the recording's future: a privileged teacher) or
+    'constant-velocity' (each object keeps its current velocity and presence: the teacher then uses only
+    what an AR system knows, so its choices are a function of the actor's observation)."""
+    path_penalty: float = 0.5
+    """The branches' reward prices label motion relative to the object (per metre; see
+    RewardConfig.offset_path_penalty), so the teacher does not buy fewer occlusions with much longer paths."""
+
+    def candidates(self) -> np.ndarray:
+        """[C, 2] corrections, zero first."""
+        ang = np.arange(self.directions) * 2 * np.pi / self.directions
+        ring = np.stack([np.cos(ang), np.sin(ang)], -1)
+        return np.concatenate([np.zeros((1, 2))] + [r * ring for r in self.radii])
+
+
+def copy_state(src: LabelWorld, src_ids: np.ndarray, dst: LabelWorld) -> None:
+    """Make every environment j of ``dst`` an exact copy of ``src``'s environment ``src_ids[j]``."""
+    for name in ("scene_of", "k", "decision", "rank", "history"):
+        getattr(dst, name)[:] = getattr(src, name)[src_ids]
+    dst.camera.pos[:] = src.camera.pos[src_ids]
+    dst.camera.rot[:] = src.camera.rot[src_ids]
+    dst.physics.state[:] = src.physics.state[src_ids]
+    dst.physics.mocap[:] = src.physics.mocap[src_ids]
+    if src.force is not None:
+        dst.force_v_des[:] = src.force_v_des[src_ids]
+        dst.force_action[:] = src.force_action[src_ids]
+    dst.num_controlled = src.num_controlled
+    dst.obs = Observation(**{f.name: (None if getattr(src.obs, f.name) is None else getattr(src.obs, f.name)[src_ids])
+                             for f in fields(Observation)})
+
+
+class LookaheadTeacher:
+    """Plans corrections for every label of a residual :class:`LabelWorld` (all its environments at once)."""
+
+    def __init__(self, world: LabelWorld, config: TeacherConfig = TeacherConfig()):
+        if world.force is None:
+            raise RLLabelError("the teacher corrects the force baseline: build the world with residual_force")
+        self.world, self.config = world, config
+        self.cand = config.candidates()
+        b, m = world.num_envs, world.num_slots
+        c = len(self.cand) + (1 if config.brake else 0)
+        self.num_candidates = c
+        # Branch layout per source env: copy 0 = nobody deviates; copy 1 + i * (c - 1) + j = label i tries j.
+        self.per_env = 1 + m * (c - 1)
+        branch_cfg = replace(world.config, reward=replace(world.config.reward, offset_path_penalty=config.path_penalty),
+                             critic_lookahead=())
+        self.branch = LabelWorld(world.bank, world.kind, branch_cfg, num_envs=b * self.per_env, seed=0,
+                                 nthread=world.nthread)
+
+    def _extrapolated_bank(self) -> SceneBank:
+        """One scene per source environment: every present object keeps its current velocity for the horizon."""
+        w, cfg = self.world, self.config
+        b = np.arange(w.num_envs)
+        pos, vel, pres, occ = w._at(b, w.k)
+        n = cfg.horizon * w.config.physics_steps_per_decision + 1
+        t = np.arange(n)[None, :, None, None] * w.config.layout.physics_dt
+        positions = pos[:, None] + vel[:, None] * t
+        return SceneBank(positions, np.repeat(vel[:, None], n, 1), np.repeat(pres[:, None], n, 1),
+                         np.repeat(occ[:, None], n, 1), np.full(w.num_envs, cfg.horizon), [])
+
+    def plan(self) -> tuple[np.ndarray, np.ndarray]:
+        """Corrections [B, M, 2] for the world's current decision, and the return gain of each [B, M]."""
+        w, br, cfg = self.world, self.branch, self.config
+        b, m, c = w.num_envs, w.num_slots, self.num_candidates
+        src = np.repeat(np.arange(b), self.per_env)
+        copy_state(w, src, br)
+        if cfg.prediction == "constant-velocity":
+            br.bank = self._extrapolated_bank()
+            br.scene_of[:] = src
+            br.k[:] = 0
+            br.decision[:] = 0
+        # Candidate corrections per label: the fixed set, plus "brake" (cancel the relative velocity).
+        cand = np.broadcast_to(self.cand, (b, m, len(self.cand), 2))
+        if cfg.brake:
+            brake = -w.physics.velocities / w.config.move_unit - w.force_action
+            cand = np.concatenate([cand, brake[:, :, None]], 2)  # [B, M, C, 2]
+        first = np.zeros((b, self.per_env, m, 2))
+        for i in range(m):
+            sl = slice(1 + i * (c - 1), 1 + (i + 1) * (c - 1))
+            first[:, sl, i] = cand[:, i, 1:]
+        ret = np.zeros(b * self.per_env)
+        alive = np.ones(b * self.per_env, bool)
+        actions = first.reshape(b * self.per_env, m, 2)
+        for h in range(cfg.horizon):
+            res = br.step(actions)
+            ret += res.reward.sum(1) * alive
+            alive &= ~res.done
+            if not alive.any():
+                break
+            actions = np.zeros_like(actions)
+        ret = ret.reshape(b, self.per_env)
+        base = ret[:, :1]
+        gains = (ret[:, 1:] - base).reshape(b, m, c - 1)
+        best = gains.argmax(-1)
+        best_gain = np.take_along_axis(gains, best[..., None], -1)[..., 0]
+        choice = np.take_along_axis(cand[:, :, 1:], best[..., None, None], 2)[:, :, 0]
+        take = (best_gain > 0) & w.obs.agent_mask
+        self.last_gains, self.last_candidates = gains, cand[:, :, 1:]
+        """Every candidate's gain [B, M, C-1] and the candidates [B, M, C-1, 2] of the last plan (for soft targets)."""
+        return np.where(take[..., None], choice, 0.0), np.where(take, best_gain, 0.0)
+
+
+class LookaheadPolicy:
+    """The teacher as a placement method for the harness and the viewer (methods ``lookahead`` and
+    ``lookahead-oracle``): it plans on the world it is bound to, so it needs that world (``bind``).
+
+    ``lookahead`` (constant-velocity prediction) uses only the current state and could run in an AR
+    system, though at about 0.2 s of CPU per 0.1 s decision for ten labels it is not real-time here;
+    ``lookahead-oracle`` reads the recording's future and is only a yardstick.
+    """
+
+    output = "action"
+    control_period = 5
+    square_half = None
+
+    def __init__(self, dataset_name: str, config: TeacherConfig = TeacherConfig(), name: str = "lookahead"):
+        self.config, self.name = config, name
+        self.env_overrides = {"residual_force": "stu" if dataset_name == "stu" else "nba"}
+        self.teacher: LookaheadTeacher | None = None
+
+    def bind(self, world: LabelWorld) -> None:
+        self.teacher = LookaheadTeacher(world, self.config)
+
+    def reset(self, num_envs: int, num_slots: int) -> None:
+        pass
+
+    def __call__(self, obs, view) -> np.ndarray:
+        if self.teacher is None:
+            raise RuntimeError("LookaheadPolicy.bind(world) must be called before it acts")
+        return self.teacher.plan()[0]
