@@ -112,7 +112,7 @@ def cmd_train(args) -> None:
         "threads": args.threads, "offset_path_penalty": args.offset_path_penalty,
         "teacher_passes": args.teacher_passes, "teacher_prediction": args.teacher,
         "teacher_horizon": args.teacher_horizon, "teacher_updates": args.teacher_updates,
-        "residual_dead_band": args.dead_band,
+        "residual_dead_band": args.dead_band, "counterfactual_horizon": args.counterfactual_horizon,
         "critic_lookahead": tuple(float(x) for x in args.critic_lookahead.split(",") if x.strip())
         if args.critic_lookahead else None,
     }.items() if v is not None}
@@ -305,6 +305,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "knows; recorded: the recording's future, privileged)")
     tr.add_argument("--teacher-horizon", type=int, default=None, metavar="D", help="decisions the teacher looks ahead (6)")
     tr.add_argument("--teacher-updates", type=int, default=None, metavar="U", help="regression updates per pass (1000)")
+    tr.add_argument("--counterfactual-horizon", type=int, default=None, metavar="D",
+                    help="rllabel's per-label advantage (with --residual): replay each label's action alone against "
+                         "the force baseline's for D decisions of the recording and use the gain as PPO's advantage")
     tr.add_argument("--dead-band", type=float, default=None, metavar="X",
                     help="residual variant: corrections shorter than X count as zero (0 = off)")
     tr.add_argument("--init-log-std", type=float, default=None, help="initial policy log std (before tanh)")

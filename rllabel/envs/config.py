@@ -82,6 +82,10 @@ class LabelEnvConfig:
     """rllabel's residual variant (not the paper's): 'nba' or 'stu' makes every action a correction added
     to that data set's tuned force baseline, whose proposal is appended to each label's own observation.
     None (default) = the paper's setting, actions are the velocity changes themselves."""
+    counterfactual_horizon: int = 0
+    """rllabel's per-label learning signal (residual variant; 0 = off): every decision, each label's action
+    is also replayed alone against the force baseline's action for this many decisions of the recording
+    (training only: it reads the future); the gain is reported per label (StepResult.counterfactual)."""
     residual_dead_band: float = 0.0
     """Residual variant only: corrections shorter than this (norm, in action units) count as zero, so a
     policy that should leave the force baseline alone is not pushed off it by small regression noise

@@ -8,7 +8,8 @@ Layout of a step's tensordict (``B`` scenes, ``M`` agent slots, ``K`` neighbours
   slots and labels outside the curriculum's count are False: their reward is 0 and their action ignored;
 * ``("agents", "action")`` [B, M, 2] in [-1, 1];
 * ``("agents", "reward")`` [B, M, 1] and its terms ``("agents", "reward_terms", "occlusion" | "crossing" |
-  "movement")``, which sum to it; ``("agents", "info", "occlusions" | "crossings")`` count events;
+  "movement")``, which sum to it; ``("agents", "info", "occlusions" | "crossings")`` count events, ``("agents", "info", "counterfactual")``
+  holds each label's counterfactual gain when ``counterfactual_horizon`` is set (zeros otherwise);
 * ``done`` / ``terminated`` / ``truncated`` [B, 1]: episodes end by truncation when the recording ends.
 """
 
@@ -62,7 +63,8 @@ class LabelPlacementEnv(EnvBase):
                 mask=Binary(shape=(b, m), dtype=torch.bool),
                 reward_terms=Composite({t: Unbounded(shape=(b, m, 1)) for t in REWARD_TERMS}, shape=agent_shape),
                 info=Composite(
-                    occlusions=Unbounded(shape=(b, m, 1)), crossings=Unbounded(shape=(b, m, 1)), shape=agent_shape
+                    occlusions=Unbounded(shape=(b, m, 1)), crossings=Unbounded(shape=(b, m, 1)),
+                    counterfactual=Unbounded(shape=(b, m, 1)), shape=agent_shape
                 ),
                 shape=agent_shape,
             ),
@@ -110,12 +112,14 @@ class LabelPlacementEnv(EnvBase):
         b, m = obs.agent_mask.shape
         if result is None:
             terms = {t: zeros for t in REWARD_TERMS}
-            info = {"occlusions": zeros, "crossings": zeros}
+            info = {"occlusions": zeros, "crossings": zeros, "counterfactual": zeros}
             reward = zeros
         else:
             terms = {"occlusion": result.reward_occlusion, "crossing": result.reward_crossing,
                      "movement": result.reward_movement}
-            info = {"occlusions": result.occlusions, "crossings": result.crossings}
+            info = {"occlusions": result.occlusions, "crossings": result.crossings,
+                    "counterfactual": result.counterfactual if result.counterfactual is not None
+                    else np.zeros((b, m))}
             reward = result.reward
         agents = {
             "observation": {

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import os
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -95,6 +95,9 @@ class StepResult:
     """[B, M] agents that were controlled during the decision (their reward counts)."""
     done: np.ndarray
     """[B] the scene has ended (truncation: the episode is a fixed-length recording)."""
+    counterfactual: np.ndarray | None = None
+    """[B, M] with ``counterfactual_horizon``: each label's action's gain in team return over the force
+    baseline's action, everyone else on the force baseline (replayed from the recording)."""
 
     @property
     def reward(self) -> np.ndarray:
@@ -127,6 +130,7 @@ class LabelWorld:
             self.force_v_des = np.zeros((b, m, 2))
             self.force_action = np.zeros((b, m, 2))
         self._num_controlled = config.num_controlled
+        self._cf_branch: LabelWorld | None = None
         # numpy releases the GIL inside its array loops, so the geometry of separate environments runs
         # in parallel threads (measured 2.3x on the 2-core machine for the occlusion rays).
         self.nthread = max(1, min(nthread or os.cpu_count() or 1, num_envs))
@@ -173,6 +177,53 @@ class LabelWorld:
     def controlled_mask(self, present: np.ndarray) -> np.ndarray:
         n = self._num_controlled
         return present if n is None else present & (self.rank < n)
+
+    def copy_from(self, src: "LabelWorld", src_ids: np.ndarray) -> None:
+        """Make every environment j of this world an exact copy of ``src``'s environment ``src_ids[j]``
+        (same scenes and configuration; used to branch the simulation and replay alternatives)."""
+        for name in ("scene_of", "k", "decision", "rank", "history"):
+            getattr(self, name)[:] = getattr(src, name)[src_ids]
+        self.camera.pos[:] = src.camera.pos[src_ids]
+        self.camera.rot[:] = src.camera.rot[src_ids]
+        self.physics.state[:] = src.physics.state[src_ids]
+        self.physics.mocap[:] = src.physics.mocap[src_ids]
+        if src.force is not None:
+            self.force_v_des[:] = src.force_v_des[src_ids]
+            self.force_action[:] = src.force_action[src_ids]
+        self.num_controlled = src.num_controlled
+        self.obs = Observation(**{f.name: (None if getattr(src.obs, f.name) is None else getattr(src.obs, f.name)[src_ids])
+                                  for f in fields(Observation)})
+
+    def _counterfactual(self, corrections: np.ndarray) -> np.ndarray:
+        """Per-label gain [B, M] of ``corrections`` over zero correction (the force baseline's action).
+
+        Copy 0 of each environment plays the force baseline for everyone; copy 1 + i lets label i apply its
+        correction now, then everyone follows the force baseline; both play ``counterfactual_horizon``
+        decisions of the recording. The difference of team returns is exact (the simulation is
+        deterministic), so it credits each label with its own action's effect, which PPO's
+        return-minus-value estimate cannot do from one noisy trajectory.
+        """
+        b, m = self.num_envs, self.num_slots
+        if self._cf_branch is None:
+            cfg = replace(self.config, counterfactual_horizon=0, critic_lookahead=())
+            self._cf_branch = LabelWorld(self.bank, self.kind, cfg, num_envs=b * (m + 1), nthread=self.nthread)
+        br = self._cf_branch
+        br.copy_from(self, np.repeat(np.arange(b), m + 1))
+        first = np.zeros((b, m + 1, m, 2))
+        i = np.arange(m)
+        first[:, 1 + i, i] = corrections[:, i]
+        actions = first.reshape(b * (m + 1), m, 2)
+        ret = np.zeros(b * (m + 1))
+        alive = np.ones(b * (m + 1), bool)
+        for _ in range(self.config.counterfactual_horizon):
+            res = br.step(actions)
+            ret += res.reward.sum(1) * alive
+            alive &= ~res.done
+            if not alive.any():
+                break
+            actions = np.zeros_like(actions)
+        ret = ret.reshape(b, m + 1)
+        return (ret[:, 1:] - ret[:, :1]) * self.obs.agent_mask
 
     # --- episode control -------------------------------------------------------------------------------
     def reset(self, env_ids=None, scene_ids=None, pool=None) -> Observation:
@@ -288,6 +339,8 @@ class LabelWorld:
         nsub = cfg.physics_steps_per_decision
         controlled = self.obs.agent_mask
         a = np.clip(np.nan_to_num(np.asarray(actions, float), nan=0.0), -1.0, 1.0)
+        counterfactual = (self._counterfactual(a) if cfg.counterfactual_horizon and self.force is not None
+                          else None)
         if self.force is not None:  # residual variant: the action corrects the force proposal
             if cfg.residual_dead_band:
                 a = np.where(np.linalg.norm(a, axis=-1, keepdims=True) < cfg.residual_dead_band, 0.0, a)
@@ -321,7 +374,7 @@ class LabelWorld:
         result = StepResult(
             reward_occlusion=r_occ.sum(1) * ctrl, reward_crossing=r_int.sum(1) * ctrl, reward_movement=r_move * ctrl,
             occlusions=(n_occ * pres).sum(1), crossings=(n_int * pres).sum(1), controlled=controlled,
-            done=np.zeros(self.num_envs, bool),
+            done=np.zeros(self.num_envs, bool), counterfactual=counterfactual,
         )
         # Advance time; reset the labels of slots that emptied or received a new object.
         prev_occ = self._at(b_all, self.k)[3]

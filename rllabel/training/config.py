@@ -54,6 +54,10 @@ class TrainConfig:
     critic_lookahead: tuple[float, ...] = ()
     """Asymmetric critic: seconds ahead at which the critic also sees the objects' recorded positions
     (() = the paper's critic, which sees what the actor sees)."""
+    counterfactual_horizon: int = 0
+    """rllabel's per-label advantage (residual only; 0 = PPO's GAE): each label's action is scored by the
+    exact gain in team return of replaying it alone against the force baseline's action for this many
+    decisions of the recording (LabelEnvConfig.counterfactual_horizon); the critic still learns GAE targets."""
     residual_dead_band: float = 0.0
     """Residual variant: corrections shorter than this count as zero (see LabelEnvConfig.residual_dead_band)."""
     teacher_passes: int = 0

@@ -170,14 +170,19 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
     residual = ("stu" if dataset.kind == "campus" else "nba") if cfg.residual else None
     if cfg.teacher_passes and not cfg.residual:
         raise RLLabelError("the look-ahead teacher corrects the force baseline: --teacher-passes needs --residual")
+    if cfg.counterfactual_horizon and not cfg.residual:
+        raise RLLabelError("counterfactual advantages compare with the force baseline's action: "
+                           "--counterfactual-horizon needs --residual")
     env_cfg = config_for(dataset, yaw_range=cfg.yaw_range, pitch_range=cfg.pitch_range, residual_force=residual,
                          residual_dead_band=cfg.residual_dead_band if residual else 0.0)
     if cfg.offset_path_penalty:
         env_cfg = replace(env_cfg, reward=replace(env_cfg.reward, offset_path_penalty=cfg.offset_path_penalty))
     if cfg.critic_lookahead:
         env_cfg = replace(env_cfg, critic_lookahead=tuple(cfg.critic_lookahead))
+    # Only the training environment replays counterfactuals; validation and distillation never need them.
+    train_env_cfg = replace(env_cfg, counterfactual_horizon=cfg.counterfactual_horizon)
     val_ids = split_indices(dataset, "val")
-    env = make_env(dataset, "train", num_envs=cfg.num_envs, seed=cfg.seed, config=env_cfg)
+    env = make_env(dataset, "train", num_envs=cfg.num_envs, seed=cfg.seed, config=train_env_cfg)
     dims = dims_from_env(env)
     actor = make_actor(*dims, cfg.model)
     critic = make_critic(dims[0], dims[1], cfg.model, env.world.future_dim)
@@ -235,7 +240,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
         state["distill"] = run_distillation(dataset, actor, critic, env_cfg, cfg, dims, out, state, log)
         save_state()
     env.world.num_controlled = controlled_at(cfg, state["step"] / max(cfg.total_steps, 1))
-    collector = make_collector(dataset, env, actor, env_cfg, cfg)
+    collector = make_collector(dataset, env, actor, train_env_cfg, cfg)
     csv_path = out / "progress.csv"
     new_csv = not csv_path.exists() or not resume
     csv_file = open(csv_path, "w" if new_csv else "a", newline="")
@@ -274,6 +279,8 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
             data.set(("next", "agents", "reward"), data["next", "agents", "reward"] * cfg.reward_scale)
             with torch.no_grad():
                 gae(data)
+            if cfg.counterfactual_horizon:  # each label's own, exact gain replaces GAE's estimate
+                data.set(("agents", "advantage"), data["next", "agents", "info", "counterfactual"] * cfg.reward_scale)
             samples = TensorDict({"agents": data["agents"][mask]}, batch_size=[int(mask.sum())])
             adv = samples["agents", "advantage"]
             samples.set(("agents", "advantage"), (adv - adv.mean()) / (adv.std() + 1e-8))

@@ -12,13 +12,13 @@ label dynamics allow, never a method an AR system could run.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from rllabel.envs.scene_bank import SceneBank
 from rllabel.errors import RLLabelError
-from rllabel.envs.world import LabelWorld, Observation
+from rllabel.envs.world import LabelWorld
 
 
 @dataclass(frozen=True)
@@ -48,18 +48,7 @@ class TeacherConfig:
 
 def copy_state(src: LabelWorld, src_ids: np.ndarray, dst: LabelWorld) -> None:
     """Make every environment j of ``dst`` an exact copy of ``src``'s environment ``src_ids[j]``."""
-    for name in ("scene_of", "k", "decision", "rank", "history"):
-        getattr(dst, name)[:] = getattr(src, name)[src_ids]
-    dst.camera.pos[:] = src.camera.pos[src_ids]
-    dst.camera.rot[:] = src.camera.rot[src_ids]
-    dst.physics.state[:] = src.physics.state[src_ids]
-    dst.physics.mocap[:] = src.physics.mocap[src_ids]
-    if src.force is not None:
-        dst.force_v_des[:] = src.force_v_des[src_ids]
-        dst.force_action[:] = src.force_action[src_ids]
-    dst.num_controlled = src.num_controlled
-    dst.obs = Observation(**{f.name: (None if getattr(src.obs, f.name) is None else getattr(src.obs, f.name)[src_ids])
-                             for f in fields(Observation)})
+    dst.copy_from(src, src_ids)
 
 
 class LookaheadTeacher:
@@ -76,7 +65,7 @@ class LookaheadTeacher:
         # Branch layout per source env: copy 0 = nobody deviates; copy 1 + i * (c - 1) + j = label i tries j.
         self.per_env = 1 + m * (c - 1)
         branch_cfg = replace(world.config, reward=replace(world.config.reward, offset_path_penalty=config.path_penalty),
-                             critic_lookahead=())
+                             critic_lookahead=(), counterfactual_horizon=0)
         self.branch = LabelWorld(world.bank, world.kind, branch_cfg, num_envs=b * self.per_env, seed=0,
                                  nthread=world.nthread)
 
