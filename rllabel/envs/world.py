@@ -212,18 +212,23 @@ class LabelWorld:
         first = np.zeros((b, m + 1, m, 2))
         i = np.arange(m)
         first[:, 1 + i, i] = corrections[:, i]
-        actions = first.reshape(b * (m + 1), m, 2)
-        ret = np.zeros(b * (m + 1))
-        alive = np.ones(b * (m + 1), bool)
-        for _ in range(self.config.counterfactual_horizon):
-            res = br.step(actions)
+        ret = br.team_returns(first.reshape(b * (m + 1), m, 2), self.config.counterfactual_horizon).reshape(b, m + 1)
+        return (ret[:, 1:] - ret[:, :1]) * self.obs.agent_mask
+
+    def team_returns(self, first_actions: np.ndarray, decisions: int) -> np.ndarray:
+        """Summed reward [B] of every environment over ``decisions`` decisions: ``first_actions`` [B, M, 2]
+        now, zero actions after (in the residual variant: the force baseline), stopping at a scene's end."""
+        ret = np.zeros(self.num_envs)
+        alive = np.ones(self.num_envs, bool)
+        actions = first_actions
+        for _ in range(decisions):
+            res = self.step(actions)
             ret += res.reward.sum(1) * alive
             alive &= ~res.done
             if not alive.any():
                 break
             actions = np.zeros_like(actions)
-        ret = ret.reshape(b, m + 1)
-        return (ret[:, 1:] - ret[:, :1]) * self.obs.agent_mask
+        return ret
 
     # --- episode control -------------------------------------------------------------------------------
     def reset(self, env_ids=None, scene_ids=None, pool=None) -> Observation:

@@ -19,6 +19,7 @@ from rllabel.envs import split_indices
 from rllabel.evaluation.rollout import make_world
 from rllabel.models.policy import LearnedPolicy
 from rllabel.training.teacher import LookaheadTeacher, TeacherConfig
+from rllabel.training.warm_start import discounted_returns
 
 
 def collect_teacher_pass(dataset, env_cfg, teacher_cfg: TeacherConfig, actor=None, gamma: float = 0.995,
@@ -45,12 +46,8 @@ def collect_teacher_pass(dataset, env_cfg, teacher_cfg: TeacherConfig, actor=Non
         res = world.step(act)
         rew.append(res.reward.astype(np.float32))
         done = res.done
-    rew, valid_a = np.stack(rew, 1), np.stack(valid, 1)
-    ret = np.zeros_like(rew)
-    running = np.zeros(rew[:, 0].shape, np.float32)
-    for t in range(rew.shape[1] - 1, -1, -1):
-        running = rew[:, t] + gamma * running * valid_a[:, t]
-        ret[:, t] = running
+    valid_a = np.stack(valid, 1)
+    ret = discounted_returns(np.stack(rew, 1), valid_a, gamma)
     sel = valid_a
     return {"own": torch.from_numpy(np.stack(own, 1)[sel]), "neighbours": torch.from_numpy(np.stack(neigh, 1)[sel]),
             "neighbour_mask": torch.from_numpy(np.stack(nmask, 1)[sel]),

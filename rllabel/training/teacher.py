@@ -46,11 +46,6 @@ class TeacherConfig:
         return np.concatenate([np.zeros((1, 2))] + [r * ring for r in self.radii])
 
 
-def copy_state(src: LabelWorld, src_ids: np.ndarray, dst: LabelWorld) -> None:
-    """Make every environment j of ``dst`` an exact copy of ``src``'s environment ``src_ids[j]``."""
-    dst.copy_from(src, src_ids)
-
-
 class LookaheadTeacher:
     """Plans corrections for every label of a residual :class:`LabelWorld` (all its environments at once)."""
 
@@ -85,7 +80,7 @@ class LookaheadTeacher:
         w, br, cfg = self.world, self.branch, self.config
         b, m, c = w.num_envs, w.num_slots, self.num_candidates
         src = np.repeat(np.arange(b), self.per_env)
-        copy_state(w, src, br)
+        br.copy_from(w, src)
         if cfg.prediction == "constant-velocity":
             br.bank = self._extrapolated_bank()
             br.scene_of[:] = src
@@ -100,17 +95,7 @@ class LookaheadTeacher:
         for i in range(m):
             sl = slice(1 + i * (c - 1), 1 + (i + 1) * (c - 1))
             first[:, sl, i] = cand[:, i, 1:]
-        ret = np.zeros(b * self.per_env)
-        alive = np.ones(b * self.per_env, bool)
-        actions = first.reshape(b * self.per_env, m, 2)
-        for h in range(cfg.horizon):
-            res = br.step(actions)
-            ret += res.reward.sum(1) * alive
-            alive &= ~res.done
-            if not alive.any():
-                break
-            actions = np.zeros_like(actions)
-        ret = ret.reshape(b, self.per_env)
+        ret = br.team_returns(first.reshape(b * self.per_env, m, 2), cfg.horizon).reshape(b, self.per_env)
         base = ret[:, :1]
         gains = (ret[:, 1:] - base).reshape(b, m, c - 1)
         best = gains.argmax(-1)

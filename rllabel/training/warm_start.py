@@ -44,13 +44,8 @@ def collect_force_demos(dataset, env_cfg, gamma: float, repeats: int = 1, seed: 
         if obs.own_future is not None:
             own_f.append(obs.own_future.astype(np.float32)); neigh_f.append(obs.neighbour_future.astype(np.float32))
         done = res.done
-    rew = np.stack(rew, 1)  # [B, T, M]
     valid_a = np.stack(valid, 1)
-    ret = np.zeros_like(rew)
-    running = np.zeros(rew[:, 0].shape, np.float32)
-    for t in range(rew.shape[1] - 1, -1, -1):
-        running = rew[:, t] + gamma * running * valid_a[:, t]
-        ret[:, t] = running
+    ret = discounted_returns(np.stack(rew, 1), valid_a, gamma)
     sel = valid_a
     out = {
         "own": torch.from_numpy(np.stack(own, 1)[sel]), "neighbours": torch.from_numpy(np.stack(neigh, 1)[sel]),
@@ -61,6 +56,16 @@ def collect_force_demos(dataset, env_cfg, gamma: float, repeats: int = 1, seed: 
         out["own_future"] = torch.from_numpy(np.stack(own_f, 1)[sel])
         out["neighbour_future"] = torch.from_numpy(np.stack(neigh_f, 1)[sel])
     return out
+
+
+def discounted_returns(rew: np.ndarray, valid: np.ndarray, gamma: float) -> np.ndarray:
+    """Per-agent discounted returns [B, T, M] of rewards [B, T, M]; an invalid step cuts the sum."""
+    ret = np.zeros_like(rew)
+    running = np.zeros(rew[:, 0].shape, rew.dtype)
+    for t in range(rew.shape[1] - 1, -1, -1):
+        running = rew[:, t] + gamma * running * valid[:, t]
+        ret[:, t] = running
+    return ret
 
 
 class _ZeroCorrection:

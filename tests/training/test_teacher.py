@@ -14,7 +14,7 @@ from rllabel.evaluation.quick import run_quick
 from rllabel.evaluation.rollout import make_world
 from rllabel.models.policy import load_policy
 from rllabel.training.ppo import train
-from rllabel.training.teacher import LookaheadPolicy, LookaheadTeacher, TeacherConfig, copy_state
+from rllabel.training.teacher import LookaheadPolicy, LookaheadTeacher, TeacherConfig
 from tests.training.test_train import _tiny, crowd
 
 RESIDUAL = env_config("nba", residual_force="nba")
@@ -35,7 +35,7 @@ def test_a_copied_world_replays_exactly():
         src.step(rng.uniform(-0.5, 0.5, (2, src.num_slots, 2)))
     dst = make_world(ds.scenes[:2], "court", RESIDUAL, num_slots=src.num_slots)
     dst.reset(scene_ids=np.arange(2))
-    copy_state(src, np.array([1, 0]), dst)
+    dst.copy_from(src, np.array([1, 0]))
     actions = rng.uniform(-0.5, 0.5, (2, src.num_slots, 2))
     a = src.step(actions)
     b = dst.step(actions[[1, 0]])
