@@ -132,6 +132,8 @@ def run_distillation(dataset, actor, critic, env_cfg, cfg: TrainConfig, dims, ou
     val_ids = split_indices(dataset, "val")
     t0 = time.perf_counter()
 
+    history = list(start["history"])  # every finished pass, the saved ones first
+
     def after_pass(p, rec, data):
         val = validation_score(dataset, actor, env_cfg, val_ids)
         log(f"  validation after pass {p + 1}: objective {val['objective']:.4f} (OCC {val['OCC']:.4f}, "
@@ -143,18 +145,15 @@ def run_distillation(dataset, actor, critic, env_cfg, cfg: TrainConfig, dims, ou
                 "train": {"step": 0, "distill_pass": p + 1, "seed": cfg.seed,
                           "wall_s": state["wall_s"] + time.perf_counter() - t0, "val": val}}), out / BEST_FILE)
         rec = {**rec, **{f"val/{k}": v for k, v in val.items()}}
+        history.append(rec)
         atomic_save({"dims": list(dims), "model": asdict(cfg.model), "pass": p + 1, "actor": actor.state_dict(),
-                     "critic": critic.state_dict(), "data": data,
-                     "history": json.dumps(start["history"] + history_so_far + [rec])}, path)
-        history_so_far.append(rec)
+                     "critic": critic.state_dict(), "data": data, "history": json.dumps(history)}, path)
         return rec
 
-    history_so_far: list = []
     teacher = TeacherConfig(horizon=cfg.teacher_horizon, prediction=cfg.teacher_prediction)
     distill(dataset, actor, critic, env_cfg, teacher, cfg.teacher_passes, cfg.teacher_updates, gamma=cfg.gamma,
             seed=cfg.seed, log=log, after_pass=after_pass, start_pass=start["pass"], data=start["data"])
     state["wall_s"] += time.perf_counter() - t0
-    history = start["history"] + history_so_far
     with open(out / "distill.json", "w") as f:
         json.dump(history, f, indent=1)
     return history
