@@ -2,6 +2,7 @@
 
     python train/score_lookahead.py --dataset nba --split val                       # default search
     python train/score_lookahead.py --dataset nba --split val --horizon 10 --radii 0.33,1.0 [--oracle]
+        [--path-penalty W]
 
 Scores with the training loop's validation (``validation_score``'s pooling: OCC and INT per label-frame,
 DIST per label, objective OCC + INT + 0.01 DIST), so the numbers compare with the runs' ``val/objective``.
@@ -35,6 +36,8 @@ def main() -> None:
     ap.add_argument("--split", default="val")
     ap.add_argument("--horizon", type=int, default=TeacherConfig.horizon)
     ap.add_argument("--radii", default=",".join(str(r) for r in TeacherConfig.radii))
+    ap.add_argument("--path-penalty", type=float, default=TeacherConfig.path_penalty,
+                    help="price of label motion relative to the object in the branches' reward (per metre)")
     ap.add_argument("--oracle", action="store_true", help="play the recording's future instead of constant velocity")
     args = ap.parse_args()
     ds = load_dataset(args.dataset)
@@ -43,7 +46,8 @@ def main() -> None:
     scenes = np.arange(len(ids))
     print("force", pooled(run_quick(world, _ZeroCorrection(), scenes)))
     setting = TeacherConfig(horizon=args.horizon, radii=tuple(float(r) for r in args.radii.split(",")),
-                            prediction="recorded" if args.oracle else "constant-velocity")
+                            prediction="recorded" if args.oracle else "constant-velocity",
+                            path_penalty=args.path_penalty)
     planner = LookaheadPolicy(args.dataset, setting)
     planner.bind(world)
     print("lookahead", setting, pooled(run_quick(world, planner, scenes)))
