@@ -32,9 +32,19 @@ PAPER_TABLE2 = {
 """The paper's Table 2 (OCC, INT, DIST m): 'force' is its plane Hedgehog Force baseline."""
 CALIBRATION_NBA = {"no": (0.255, 0.0, 0.0), "force-published": (0.048, 0.156, 11.4)}
 """The authors' geometry and Force baseline re-run on the NBA test scenes (REFERENCE.md)."""
-LOOKAHEAD_METHODS = ("lookahead", "lookahead-oracle", "lookahead-wide", "lookahead-wide-oracle")
-"""The look-ahead planner (rllabel.training.teacher): default or wide search; '-oracle' reads the recording's future."""
-BUILTIN_METHODS = ("no", "force-published", "force") + LOOKAHEAD_METHODS
+LOOKAHEAD_METHODS = {
+    "lookahead": {},
+    "lookahead-oracle": {"prediction": "recorded"},
+    "lookahead-wide": {"horizon": 10, "radii": (0.33, 1.0)},
+    "lookahead-wide-oracle": {"horizon": 10, "radii": (0.33, 1.0), "prediction": "recorded"},
+    "lookahead-lean": {"path_penalty": 2.5},
+}
+"""The look-ahead planner (rllabel.training.teacher) by method name: its TeacherConfig fields beside the
+defaults (constant-velocity prediction). 'wide' searches further and finer; '-oracle' reads the recording's
+future (a yardstick only); 'lean' prices label paths at 2.5 per metre instead of 0.5, which on the NBA
+validation scenes was the best setting that beat the tuned force baseline on OCC, INT and DIST together
+(README, Table 2 section)."""
+BUILTIN_METHODS = ("no", "force-published", "force") + tuple(LOOKAHEAD_METHODS)
 
 
 def parse_methods(spec: str) -> list[tuple[str, str, str | None]]:
@@ -75,9 +85,8 @@ def make_policy(kind: str, config, dataset_name: str, checkpoint: str | None = N
     if kind in LOOKAHEAD_METHODS:
         from rllabel.training.teacher import LookaheadPolicy, TeacherConfig
 
-        search = dict(horizon=10, radii=(0.33, 1.0)) if "-wide" in kind else {}
-        prediction = "recorded" if kind.endswith("-oracle") else "constant-velocity"
-        return LookaheadPolicy(dataset_name, TeacherConfig(prediction=prediction, **search), kind)
+        settings = {"prediction": "constant-velocity", **LOOKAHEAD_METHODS[kind]}
+        return LookaheadPolicy(dataset_name, TeacherConfig(**settings), kind)
     if kind == "rl":
         from rllabel.models.policy import load_policy
 

@@ -120,6 +120,17 @@ def test_lookahead_is_a_harness_method():
     assert set(result["methods"]) == {"force", "lookahead"}
 
 
+def test_every_lookahead_method_name_builds_its_planner():
+    from rllabel.evaluation.harness import LOOKAHEAD_METHODS, make_policy
+
+    configs = {name: make_policy(name, env_config("nba"), "nba").config for name in LOOKAHEAD_METHODS}
+    assert configs["lookahead"] == TeacherConfig(prediction="constant-velocity")
+    assert configs["lookahead-oracle"].prediction == "recorded"
+    assert configs["lookahead-wide"].horizon == 10 and configs["lookahead-wide"].radii == (0.33, 1.0)
+    assert configs["lookahead-lean"].path_penalty == 2.5 and configs["lookahead-lean"].prediction == "constant-velocity"
+    assert len(set(configs.values())) == len(configs)
+
+
 def test_distillation_only_run_writes_a_policy_and_resumes_by_pass(tmp_path):
     ds = crowd()
     cfg = _tiny(total_steps=0, residual=True, teacher_passes=1, teacher_horizon=2, teacher_updates=5,
