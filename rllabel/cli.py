@@ -113,6 +113,7 @@ def cmd_train(args) -> None:
         "teacher_passes": args.teacher_passes, "teacher_prediction": args.teacher,
         "teacher_horizon": args.teacher_horizon, "teacher_updates": args.teacher_updates,
         "residual_dead_band": args.dead_band, "counterfactual_horizon": args.counterfactual_horizon,
+        "augment": tuple(x.strip() for x in args.augment.split(",") if x.strip()) if args.augment else None,
         "critic_lookahead": tuple(float(x) for x in args.critic_lookahead.split(",") if x.strip())
         if args.critic_lookahead else None,
     }.items() if v is not None}
@@ -136,6 +137,7 @@ def cmd_train(args) -> None:
             t["curriculum"] = tuple(tuple(c) for c in t["curriculum"])
             t["yaw_range"], t["pitch_range"] = tuple(t["yaw_range"]), tuple(t["pitch_range"])
             t["critic_lookahead"] = tuple(t.get("critic_lookahead", ()))
+            t["augment"] = tuple(t.get("augment", ()))
             cfg = replace(TrainConfig(**t), **{k: v for k, v in overrides.items() if k == "total_steps"})
     summary = train(ds, cfg, out, resume=bool(args.resume), progress=not args.no_progress,
                     log=lambda s: print(s, file=sys.stderr))
@@ -310,6 +312,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "the force baseline's for D decisions of the recording and use the gain as PPO's advantage")
     tr.add_argument("--dead-band", type=float, default=None, metavar="X",
                     help="residual variant: corrections shorter than X count as zero (0 = off)")
+    tr.add_argument("--augment", default=None, metavar="mirror,reverse",
+                    help="rllabel's augmentation: add the train scenes' mirror images and/or time-reversed copies "
+                         "(validation and test scenes are never augmented)")
     tr.add_argument("--init-log-std", type=float, default=None, help="initial policy log std (before tanh)")
     tr.add_argument("--no-curriculum", action="store_true", help="control every label from the start")
     tr.add_argument("--workers", type=int, default=None, help="collector processes (TorchRL MultiSyncCollector)")

@@ -60,6 +60,9 @@ class TrainConfig:
     decisions of the recording (LabelEnvConfig.counterfactual_horizon); the critic still learns GAE targets."""
     residual_dead_band: float = 0.0
     """Residual variant: corrections shorter than this count as zero (see LabelEnvConfig.residual_dead_band)."""
+    augment: tuple[str, ...] = ()
+    """rllabel's training-scene augmentation (() = the paper's 16 train scenes): 'mirror' and/or 'reverse'
+    add the mirror images and the time-reversed copies of the train scenes (``rllabel.data.augment``)."""
     teacher_passes: int = 0
     """rllabel's distillation (residual only; 0 = off): DAgger passes of the look-ahead teacher
     (``rllabel.training.teacher``) before PPO; the actor is regressed on the teacher's corrections."""

@@ -27,6 +27,7 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 from rllabel._util import plain
+from rllabel.data.augment import augment_train_split
 from rllabel.envs import config_for, make_env, split_indices
 from rllabel.errors import RLLabelError
 from rllabel.evaluation.quick import run_quick
@@ -63,15 +64,17 @@ def _agent_dones(data: TensorDict) -> None:
 class EnvFactory:
     """Builds a training environment inside a collector worker process (picklable: data loaded there)."""
 
-    def __init__(self, dataset_name: str, num_envs: int, seed: int, config):
+    def __init__(self, dataset_name: str, num_envs: int, seed: int, config, augment: tuple[str, ...] = ()):
         self.dataset_name, self.num_envs, self.seed, self.config = dataset_name, num_envs, seed, config
+        self.augment = augment
 
     def __call__(self):
         from rllabel.data import load_dataset
+        from rllabel.data.augment import augment_train_split
 
         torch.set_num_threads(1)
-        return make_env(load_dataset(self.dataset_name), "train", num_envs=self.num_envs, seed=self.seed,
-                        config=self.config)
+        dataset = augment_train_split(load_dataset(self.dataset_name), self.augment)
+        return make_env(dataset, "train", num_envs=self.num_envs, seed=self.seed, config=self.config)
 
 
 def make_collector(dataset, env, actor, env_cfg, cfg: TrainConfig):
@@ -85,7 +88,7 @@ def make_collector(dataset, env, actor, env_cfg, cfg: TrainConfig):
         raise RLLabelError("collection in several processes cannot follow the curriculum; add --no-curriculum")
     if cfg.num_envs % cfg.workers:
         raise RLLabelError(f"--num-envs {cfg.num_envs} must be a multiple of --workers {cfg.workers}")
-    factories = [EnvFactory(dataset.name, cfg.num_envs // cfg.workers, cfg.seed + 1000 * i, env_cfg)
+    factories = [EnvFactory(dataset.name, cfg.num_envs // cfg.workers, cfg.seed + 1000 * i, env_cfg, cfg.augment)
                  for i in range(cfg.workers)]
     return MultiSyncCollector(factories, actor, frames_per_batch=frames, total_frames=-1)
 
@@ -164,6 +167,8 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
     """Train a policy on ``dataset``'s train scenes; returns a summary (also written to ``summary.json``)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    # Augmented copies join the train split only; validation scenes keep their indices.
+    dataset = augment_train_split(dataset, cfg.augment)
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     residual = ("stu" if dataset.kind == "campus" else "nba") if cfg.residual else None
