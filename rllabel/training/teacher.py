@@ -112,7 +112,8 @@ class LookaheadPolicy:
     ``lookahead-oracle``): it plans on the world it is bound to, so it needs that world (``bind``).
 
     ``lookahead`` (constant-velocity prediction) uses only the current state and could run in an AR
-    system, though at about 0.2 s of CPU per 0.1 s decision for ten labels it is not real-time here;
+    system: for one NBA scene (10 labels) it takes a median 61 ms per 0.1 s decision on this project's
+    2-core CPU, for STU's 26 label slots 500 ms (``eval/planner_latency.py``);
     ``lookahead-oracle`` reads the recording's future and is only a yardstick.
     """
 
