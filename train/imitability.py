@@ -9,7 +9,9 @@ distillation loop is wrong" by fitting the encoder offline on a distillation's s
 on held-out scenes, the share of the planner's gain that acting on the fit would keep.
 
 Each saved pass holds the train scenes in order, so the last quarter of every pass (the last scenes) is
-held out and the rest (optionally only its first ``fraction``) is fitted. Heads:
+held out and the rest (optionally only its first ``fraction``) is fitted. Files written by
+``train/collect_planner_data.py`` name each sample's original scene (``group``); then the last quarter of
+the original scenes is held out together with their mirrored and reversed copies. Heads:
 
 * ``q``: regress every candidate's gain (Huber loss, gains divided by their mean magnitude); act on the
   best predicted candidate when its predicted gain exceeds a margin, else keep the force action;
@@ -56,7 +58,11 @@ def main() -> None:
     gains0 = torch.cat([torch.zeros(n, 1), gains], 1)  # candidate 0: keep the force action
     scale = float(gains.abs().mean()) + 1e-9
     idx = torch.arange(n)
-    held = (idx % args.samples_per_pass) >= int(0.75 * args.samples_per_pass)
+    if "group" in data:
+        groups = torch.unique(data["group"])
+        held = torch.isin(data["group"], groups[int(0.75 * len(groups)):])
+    else:
+        held = (idx % args.samples_per_pass) >= int(0.75 * args.samples_per_pass)
     fit_ids, held_ids = idx[~held], idx[held]
     fit_ids = fit_ids[: int(len(fit_ids) * args.fraction)]
     choice = torch.where(gains0.max(1).values > 0, gains0.argmax(1), torch.zeros(n, dtype=torch.long))

@@ -56,6 +56,7 @@ def augment_train_split(dataset: Dataset, kinds: tuple[str, ...]) -> Dataset:
                 traj = dataset.scenes[i]
                 for kind in combo:
                     traj = _TRANSFORMS[kind](traj)
+                traj = replace(traj, meta={**traj.meta, "augmented_from": i})
                 train.append(len(scenes))
                 scenes.append(traj)
     return replace(dataset, scenes=scenes, splits={**dataset.splits, "train": train})

@@ -49,12 +49,13 @@ def collect_teacher_pass(dataset, env_cfg, teacher_cfg: TeacherConfig, actor=Non
     valid_a = np.stack(valid, 1)
     ret = discounted_returns(np.stack(rew, 1), valid_a, gamma)
     sel = valid_a
+    scene = np.broadcast_to(np.asarray(ids)[:, None, None], sel.shape)[sel]  # which train scene each sample is from
     return {"own": torch.from_numpy(np.stack(own, 1)[sel]), "neighbours": torch.from_numpy(np.stack(neigh, 1)[sel]),
             "neighbour_mask": torch.from_numpy(np.stack(nmask, 1)[sel]),
             "target": torch.from_numpy(np.stack(target, 1)[sel]), "return": torch.from_numpy(ret[sel]),
             "gain": torch.from_numpy(np.stack(gain, 1)[sel]),
             "candidate_gains": torch.from_numpy(np.stack(gains, 1)[sel]),
-            "candidates": torch.from_numpy(np.stack(cands, 1)[sel])}
+            "candidates": torch.from_numpy(np.stack(cands, 1)[sel]), "scene": torch.from_numpy(scene.astype(np.int64))}
 
 
 def fit(actor, critic, data: dict, updates: int, batch: int = 1024, lr: float = 1e-3, seed: int = 0) -> dict:

@@ -38,6 +38,7 @@ def test_augmented_train_split_grows_and_other_splits_stay():
     copies = [aug.scenes[i] for i in aug.splits["train"][len(ds.splits["train"]):]]
     assert sum(c.meta.get("mirrored", False) and c.meta.get("reversed", False) for c in copies) == len(ds.splits["train"])
     np.testing.assert_array_equal(copies[0].positions[..., 0], -first_train.positions[..., 0])
+    assert [c.meta["augmented_from"] for c in copies] == list(ds.splits["train"]) * 3
     assert augment_train_split(ds, ()) is ds
 
 
