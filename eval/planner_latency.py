@@ -35,7 +35,8 @@ def main() -> None:
         for method in ("lookahead", "lookahead-wide"):
             world = make_world([ds.scenes[scene]], ds.kind, config_for(ds, residual_force=name))
             world.reset(scene_ids=np.arange(1))
-            teacher = LookaheadTeacher(world, TeacherConfig(prediction="constant-velocity", **LOOKAHEAD_METHODS[method]))
+            settings = {"prediction": "constant-velocity", **LOOKAHEAD_METHODS[method]}
+            teacher = LookaheadTeacher(world, TeacherConfig(**settings))
             times, labels = [], []
             for _ in range(args.decisions):
                 labels.append(int(world.obs.agent_mask.sum()))

@@ -3,7 +3,7 @@
     python train/collect_planner_data.py --dataset nba --out FILE [--neighbours K] [--augment mirror,reverse]
 
 One pass over the train scenes with the planner (default search, constant-velocity prediction) driving,
-as the first pass of ``rllabel train --teacher-passes``. ``--neighbours`` changes how many neighbours each
+as the first pass of ``rllabel train --teacher-passes`` without ``--dead-band``. ``--neighbours`` changes how many neighbours each
 label observes (15 in the paper; 19 = every other label and object of an NBA scene), ``--augment`` adds the
 mirrored and time-reversed copies of the train scenes (``rllabel.data.augment``). The planner's choices
 do not depend on the observation, so runs that differ only in ``--neighbours`` visit the same states with

@@ -9,9 +9,9 @@ distillation loop is wrong" by fitting the encoder offline on a distillation's s
 on held-out scenes, the share of the planner's gain that acting on the fit would keep.
 
 Each saved pass holds the train scenes in order, so the last quarter of every pass (the last scenes) is
-held out and the rest (optionally only its first ``fraction``) is fitted. Files written by
-``train/collect_planner_data.py`` name each sample's original scene (``group``); then the last quarter of
-the original scenes is held out together with their mirrored and reversed copies. Heads:
+held out and the rest (optionally only its first ``fraction``) is fitted. Newer files name each sample's
+scene (``scene``; ``train/collect_planner_data.py`` also its original scene, ``group``); then the last
+quarter of the (original) scenes is held out, together with their mirrored and reversed copies. Heads:
 
 * ``q``: regress every candidate's gain (Huber loss, gains divided by their mean magnitude); act on the
   best predicted candidate when its predicted gain exceeds a margin, else keep the force action;
@@ -58,15 +58,16 @@ def main() -> None:
     gains0 = torch.cat([torch.zeros(n, 1), gains], 1)  # candidate 0: keep the force action
     scale = float(gains.abs().mean()) + 1e-9
     idx = torch.arange(n)
-    if "group" in data:
-        groups = torch.unique(data["group"])
-        held = torch.isin(data["group"], groups[int(0.75 * len(groups)):])
-    else:
+    scene_of = data.get("group", data.get("scene"))  # original scene (augmented copies share it), else scene
+    if scene_of is not None:
+        groups = torch.unique(scene_of)
+        held = torch.isin(scene_of, groups[int(0.75 * len(groups)):])
+    else:  # files saved before samples named their scene: every pass holds the train scenes in order
         held = (idx % args.samples_per_pass) >= int(0.75 * args.samples_per_pass)
     fit_ids, held_ids = idx[~held], idx[held]
     fit_ids = fit_ids[: int(len(fit_ids) * args.fraction)]
     choice = torch.where(gains0.max(1).values > 0, gains0.argmax(1), torch.zeros(n, dtype=torch.long))
-    q = torch.quantile(gains0.max(1).values[:100_000], torch.tensor([0.5, 0.9, 0.99]))
+    q = torch.quantile(gains0.max(1).values, torch.tensor([0.5, 0.9, 0.99]))
     print(f"{n:,} samples ({len(fit_ids):,} fitted, {len(held_ids):,} held out); the planner deviates in "
           f"{float((choice > 0).float().mean()):.0%}; its gain: mean {float(gains0.max(1).values.mean()):.3f}, "
           f"median {float(q[0]):.3f}, 90% {float(q[1]):.3f}, 99% {float(q[2]):.3f}", flush=True)

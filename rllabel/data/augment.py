@@ -22,18 +22,29 @@ from rllabel.errors import RLLabelError
 AUGMENTATIONS = ("mirror", "reverse")
 
 
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """A read-only copy: augmented scenes follow the cached scenes' rule (``Dataset``: copy before modifying)."""
+    a = np.array(a)
+    a.flags.writeable = False
+    return a
+
+
 def mirrored(traj: Trajectories) -> Trajectories:
     """The scene reflected in the viewer's centre line: x -> -x."""
-    pos = traj.positions.copy()
+    pos = np.array(traj.positions)
     pos[..., 0] *= -1.0
-    return replace(traj, positions=pos, source=f"{traj.source} (mirrored)", meta={**traj.meta, "mirrored": True})
+    return replace(traj, positions=_frozen(pos), present=_frozen(traj.present), source=f"{traj.source} (mirrored)",
+                   meta={**traj.meta, "mirrored": True})
 
 
 def reversed_in_time(traj: Trajectories) -> Trajectories:
-    """The scene played backwards (objects that left now enter, and the other way round)."""
-    return replace(traj, positions=np.ascontiguousarray(traj.positions[::-1]),
-                   present=np.ascontiguousarray(traj.present[::-1]), source=f"{traj.source} (reversed)",
-                   meta={**traj.meta, "reversed": True})
+    """The scene played backwards (objects that left now enter, and the other way round); per-frame ``meta``
+    arrays (the game clock) are reversed with it."""
+    t = traj.num_frames
+    meta = {k: (_frozen(v[::-1]) if isinstance(v, np.ndarray) and v.ndim >= 1 and len(v) == t else v)
+            for k, v in traj.meta.items()}
+    return replace(traj, positions=_frozen(traj.positions[::-1]), present=_frozen(traj.present[::-1]),
+                   source=f"{traj.source} (reversed)", meta={**meta, "reversed": True})
 
 
 _TRANSFORMS = {"mirror": mirrored, "reverse": reversed_in_time}

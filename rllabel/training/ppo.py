@@ -70,7 +70,6 @@ class EnvFactory:
 
     def __call__(self):
         from rllabel.data import load_dataset
-        from rllabel.data.augment import augment_train_split
 
         torch.set_num_threads(1)
         dataset = augment_train_split(load_dataset(self.dataset_name), self.augment)
@@ -209,6 +208,9 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
         if (saved.get("dims") != list(dims) or saved.get("model") != asdict(cfg.model)
                 or tuple(saved.get("critic_lookahead", ())) != tuple(env_cfg.critic_lookahead)):
             raise RLLabelError(f"{ckpt_path} was trained with a different model or observation; start a new --out")
+        if tuple(saved.get("augment", ())) != tuple(cfg.augment):
+            raise RLLabelError(f"{ckpt_path} was trained with augmentation {list(saved.get('augment', ()))}, "
+                               f"not {list(cfg.augment)}; resume with the run's own settings or start a new --out")
         actor.load_state_dict(saved["actor"])
         critic.load_state_dict(saved["critic"])
         optim.load_state_dict(saved["optim"])
@@ -226,7 +228,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
             "step": state["step"], "iteration": state["iteration"], "best": state["best"],
             "wall_s": state["wall_s"], "torch_rng": torch.get_rng_state(),
             "np_rng": json.dumps(env.world.rng.bit_generator.state),
-            "critic_lookahead": list(env_cfg.critic_lookahead),
+            "critic_lookahead": list(env_cfg.critic_lookahead), "augment": list(cfg.augment),
         }, ckpt_path)
 
     if cfg.warm_start_steps and not resume:

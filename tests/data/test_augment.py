@@ -15,7 +15,9 @@ from rllabel.envs.config import env_config
 
 
 def test_mirror_reflects_x_and_reverse_plays_backwards():
-    traj = load_dataset("stu").scenes[0]  # pedestrians enter and leave: presence changes within the scene
+    traj = load_dataset("stu").scenes[0]
+    assert (traj.present != traj.present[0]).any()  # pedestrians enter and leave within the scene
+    before = traj.positions.copy()
     m = mirrored(traj)
     np.testing.assert_array_equal(m.positions[..., 0], -traj.positions[..., 0])
     np.testing.assert_array_equal(m.positions[..., 1], traj.positions[..., 1])
@@ -24,7 +26,10 @@ def test_mirror_reflects_x_and_reverse_plays_backwards():
     np.testing.assert_array_equal(r.positions[0], traj.positions[-1])
     np.testing.assert_array_equal(r.present[::-1], traj.present)
     np.testing.assert_array_equal(reversed_in_time(r).positions, traj.positions)
-    assert traj.positions[..., 0].any()  # the cached original was not written to
+    np.testing.assert_array_equal(traj.positions, before)  # the cached original was not written to
+    for copy in (m, r):  # copies are read-only like the cached scenes, and share no array with them
+        assert not copy.positions.flags.writeable and not copy.present.flags.writeable
+        assert not np.shares_memory(copy.present, traj.present)
 
 
 def test_augmented_train_split_grows_and_other_splits_stay():
@@ -60,9 +65,25 @@ def test_unknown_augmentation_is_a_clear_error():
         augment_train_split(load_dataset("nba"), ("flip",))
 
 
-def test_training_with_augmentation_records_it(tmp_path):
+def test_training_with_augmentation_trains_on_the_copies_and_resumes_only_with_them(tmp_path, monkeypatch):
+    from rllabel.training import ppo
     from tests.training.test_train import _tiny, crowd
-    from rllabel.training.ppo import train
 
-    train(crowd(), _tiny(augment=("mirror",)), tmp_path, progress=False, tensorboard=False)
+    built = []
+    make_env = ppo.make_env
+
+    def recording_make_env(dataset, split, **kw):
+        built.append((split, len(ppo.split_indices(dataset, split))))
+        return make_env(dataset, split, **kw)
+
+    monkeypatch.setattr(ppo, "make_env", recording_make_env)
+    ds = crowd()
+    cfg = _tiny(augment=("mirror",))
+    first = ppo.train(ds, cfg, tmp_path, progress=False, tensorboard=False)
+    assert ("train", 2 * len(ds.splits["train"])) in built
     assert json.loads((tmp_path / "config.json").read_text())["train"]["augment"] == ["mirror"]
+    with pytest.raises(RLLabelError, match="augmentation"):
+        ppo.train(ds, _tiny(total_steps=first["steps"] * 2), tmp_path, resume=True, progress=False, tensorboard=False)
+    more = ppo.train(ds, _tiny(augment=("mirror",), total_steps=first["steps"] * 2), tmp_path, resume=True,
+                     progress=False, tensorboard=False)
+    assert more["steps"] > first["steps"]
