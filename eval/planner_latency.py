@@ -18,9 +18,9 @@ import numpy as np
 
 from rllabel.data import load_dataset
 from rllabel.envs import config_for, split_indices
-from rllabel.evaluation.harness import LOOKAHEAD_METHODS
+from rllabel.evaluation.harness import lookahead_config
 from rllabel.evaluation.rollout import make_world
-from rllabel.training.teacher import LookaheadTeacher, TeacherConfig
+from rllabel.training.teacher import LookaheadTeacher
 
 
 def main() -> None:
@@ -35,8 +35,7 @@ def main() -> None:
         for method in ("lookahead", "lookahead-wide"):
             world = make_world([ds.scenes[scene]], ds.kind, config_for(ds, residual_force=name))
             world.reset(scene_ids=np.arange(1))
-            settings = {"prediction": "constant-velocity", **LOOKAHEAD_METHODS[method]}
-            teacher = LookaheadTeacher(world, TeacherConfig(**settings))
+            teacher = LookaheadTeacher(world, lookahead_config(method))
             times, labels = [], []
             for _ in range(args.decisions):
                 labels.append(int(world.obs.agent_mask.sum()))

@@ -16,7 +16,7 @@ from itertools import combinations
 import numpy as np
 
 from rllabel.data.registry import Dataset
-from rllabel.data.trajectories import Trajectories
+from rllabel.data.trajectories import Trajectories, map_frame_meta
 from rllabel.errors import RLLabelError
 
 AUGMENTATIONS = ("mirror", "reverse")
@@ -40,9 +40,7 @@ def mirrored(traj: Trajectories) -> Trajectories:
 def reversed_in_time(traj: Trajectories) -> Trajectories:
     """The scene played backwards (objects that left now enter, and the other way round); per-frame ``meta``
     arrays (the game clock) are reversed with it."""
-    t = traj.num_frames
-    meta = {k: (_frozen(v[::-1]) if isinstance(v, np.ndarray) and v.ndim >= 1 and len(v) == t else v)
-            for k, v in traj.meta.items()}
+    meta = map_frame_meta(traj.meta, traj.num_frames, lambda v: _frozen(v[::-1]))
     return replace(traj, positions=_frozen(traj.positions[::-1]), present=_frozen(traj.present[::-1]),
                    source=f"{traj.source} (reversed)", meta={**meta, "reversed": True})
 

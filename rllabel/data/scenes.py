@@ -57,7 +57,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rllabel.data.trajectories import Trajectories
+from rllabel.data.trajectories import Trajectories, map_frame_meta
 from rllabel.errors import DataError
 
 SCENE_FRAMES = 376
@@ -100,9 +100,7 @@ def slice_frames(traj: Trajectories, start: int, stop: int, source: str | None =
     whole recording instead of its own.
     """
     out = traj.window(start, stop, source=source)
-    meta = {k: (v[start:stop].copy() if isinstance(v, np.ndarray) and v.ndim >= 1 and len(v) == traj.num_frames
-                else v) for k, v in out.meta.items()}
-    return replace(out, meta=meta)
+    return replace(out, meta=map_frame_meta(out.meta, traj.num_frames, lambda v: v[start:stop].copy()))
 
 
 def select_objects(traj: Trajectories, keep: np.ndarray) -> Trajectories:

@@ -70,6 +70,13 @@ class Trajectories:
         )
 
 
+def map_frame_meta(meta: dict, num_frames: int, fn) -> dict:
+    """``meta`` with ``fn`` applied to every per-frame array (``num_frames`` values, e.g. the game clock), so
+    operations on the frames (a window, playing backwards) keep such arrays aligned with the positions."""
+    return {k: (fn(v) if isinstance(v, np.ndarray) and v.ndim >= 1 and len(v) == num_frames else v)
+            for k, v in meta.items()}
+
+
 def validate(traj: Trajectories) -> None:
     """Raise :class:`DataError` with a clear message if ``traj`` is not usable.
 

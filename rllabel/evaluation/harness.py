@@ -47,6 +47,13 @@ validation scenes was the best setting that beat the tuned force baseline on OCC
 BUILTIN_METHODS = ("no", "force-published", "force") + tuple(LOOKAHEAD_METHODS)
 
 
+def lookahead_config(name: str):
+    """The TeacherConfig of planner method ``name`` (a key of LOOKAHEAD_METHODS)."""
+    from rllabel.training.teacher import TeacherConfig
+
+    return TeacherConfig(**{"prediction": "constant-velocity", **LOOKAHEAD_METHODS[name]})
+
+
 def parse_methods(spec: str) -> list[tuple[str, str, str | None]]:
     """'no,force,rl=CKPT,best=rl:CKPT' -> [(name, kind, checkpoint)]."""
     out = []
@@ -83,10 +90,9 @@ def make_policy(kind: str, config, dataset_name: str, checkpoint: str | None = N
 
         return ForceBaseline(config, TUNED["stu" if dataset_name == "stu" else "nba"])
     if kind in LOOKAHEAD_METHODS:
-        from rllabel.training.teacher import LookaheadPolicy, TeacherConfig
+        from rllabel.training.teacher import LookaheadPolicy
 
-        settings = {"prediction": "constant-velocity", **LOOKAHEAD_METHODS[kind]}
-        return LookaheadPolicy(dataset_name, TeacherConfig(**settings), kind)
+        return LookaheadPolicy(dataset_name, lookahead_config(kind), kind)
     if kind == "rl":
         from rllabel.models.policy import load_policy
 
