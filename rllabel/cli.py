@@ -96,7 +96,6 @@ def cmd_eval(args) -> None:
 def cmd_train(args) -> None:
     from dataclasses import replace
 
-    from rllabel.models.policy import ModelConfig
     from rllabel.training.config import train_config
     from rllabel.training.ppo import train
 
@@ -107,7 +106,7 @@ def cmd_train(args) -> None:
     overrides = {k: v for k, v in {
         "total_steps": args.total_steps, "num_envs": args.num_envs, "horizon": args.horizon,
         "warm_start_steps": args.warm_start, "eval_every": args.eval_every, "minibatch": args.minibatch,
-        "epochs": args.epochs, "lr": args.lr, "residual": True if args.residual else None,
+        "epochs": args.epochs, "lr": args.lr, "buffer_size": args.buffer_size, "residual": True if args.residual else None,
         "curriculum": ((0.0, 10 ** 6),) if args.no_curriculum else None, "workers": args.workers,
         "threads": args.threads, "offset_path_penalty": args.offset_path_penalty,
         "teacher_passes": args.teacher_passes, "teacher_prediction": args.teacher,
@@ -119,7 +118,7 @@ def cmd_train(args) -> None:
     }.items() if v is not None}
     if args.yaw is not None:
         overrides["yaw_range"] = (-args.yaw, args.yaw)
-    cfg = train_config("stu" if ds.kind == "campus" else "nba", args.preset, seed=args.seed, **overrides)
+    cfg = train_config("stu" if ds.kind == "campus" else "nba", args.preset, args.recipe, seed=args.seed, **overrides)
     if args.embed or args.hidden:
         cfg = replace(cfg, model=replace(cfg.model, embed=args.embed or cfg.model.embed, hidden=args.hidden or cfg.model.hidden))
     if args.init_log_std is not None:
@@ -130,15 +129,10 @@ def cmd_train(args) -> None:
 
         saved = Path(args.resume) / "config.json"
         if saved.is_file():  # continue with the configuration the run started with
-            from rllabel.training.config import TrainConfig
+            from rllabel.training.config import config_from_dict
 
-            t = json.loads(saved.read_text())["train"]
-            t["model"] = ModelConfig(**t["model"])
-            t["curriculum"] = tuple(tuple(c) for c in t["curriculum"])
-            t["yaw_range"], t["pitch_range"] = tuple(t["yaw_range"]), tuple(t["pitch_range"])
-            t["critic_lookahead"] = tuple(t.get("critic_lookahead", ()))
-            t["augment"] = tuple(t.get("augment", ()))
-            cfg = replace(TrainConfig(**t), **{k: v for k, v in overrides.items() if k == "total_steps"})
+            cfg = replace(config_from_dict(json.loads(saved.read_text())["train"]),
+                          **{k: v for k, v in overrides.items() if k == "total_steps"})
     summary = train(ds, cfg, out, resume=bool(args.resume), progress=not args.no_progress,
                     log=lambda s: print(s, file=sys.stderr))
     print(f"trained {summary['steps']:,} steps in {summary['wall_s'] / 60:.1f} min "
@@ -281,6 +275,10 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--out", default=None, help="run folder (default runs/<dataset>-seed<S>)")
     tr.add_argument("--resume", default=None, metavar="DIR", help="continue the run in DIR from its last checkpoint")
     tr.add_argument("--preset", default="faithful", choices=["faithful", "paper-text"])
+    tr.add_argument("--recipe", default="mlagents", choices=["mlagents", "legacy"],
+                    help="PPO settings: mlagents (default: the authors' trainer, see rllabel.training.config) or "
+                         "legacy (rllabel's earlier TanhNormal settings)")
+    tr.add_argument("--buffer-size", type=int, default=None, help="agent-steps per PPO update (204800; 0 = one collection)")
     tr.add_argument("--warm-start", type=int, default=None, help="behaviour-cloning updates on the force baseline first")
     tr.add_argument("--num-envs", type=int, default=None)
     tr.add_argument("--horizon", type=int, default=None)
@@ -315,7 +313,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--augment", default=None, metavar="mirror,reverse",
                     help="rllabel's augmentation: add the train scenes' mirror images and/or time-reversed copies "
                          "(validation and test scenes are never augmented)")
-    tr.add_argument("--init-log-std", type=float, default=None, help="initial policy log std (before tanh)")
+    tr.add_argument("--init-log-std", type=float, default=None, help="initial policy log std (authors: 0)")
     tr.add_argument("--no-curriculum", action="store_true", help="control every label from the start")
     tr.add_argument("--workers", type=int, default=None, help="collector processes (TorchRL MultiSyncCollector)")
     tr.add_argument("--threads", type=int, default=None, help="torch threads (1 when several runs share the cores)")

@@ -1,7 +1,7 @@
 """Export a trained policy to one self-contained ONNX file for the torch-free runtime.
 
 ``rllabel export --checkpoint CKPT --out policy.onnx`` writes the *deterministic* actor (the action the
-evaluation uses: ``tanh(loc)``) as an ONNX graph with
+evaluation uses: ``clip(loc, -3, 3) / 3`` for the default head, ``tanh(loc)`` for the tanh-normal one) as an ONNX graph with
 
 * inputs ``own`` [N, frame_stack * 18] float32, ``neighbours`` [N, K, 13] float32 and ``neighbour_mask``
   [N, K] bool (N labels and K neighbour slots are both dynamic axes);
@@ -45,7 +45,8 @@ PARITY_SIZES = ((1, 15), (2, 15), (7, 15), (20, 15), (3, 4), (50, 30), (64, 1))
 
 
 class DeterministicActor(nn.Module):
-    """``tanh(loc)`` of an :class:`~rllabel.models.policy.ActorNet`, in ONNX-exportable operations.
+    """The deterministic action of an :class:`~rllabel.models.policy.ActorNet` (``clip(loc, -3, 3) / 3`` or
+    ``tanh(loc)``, as its head defines), in ONNX-exportable operations.
 
     Holds references to the actor's own submodules (no copies), so the exported weights are the trained
     ones. Inputs are [N, F], [N, K, 13] and [N, K] (bool); the leading axis is flattened labels.
@@ -56,6 +57,7 @@ class DeterministicActor(nn.Module):
         enc = net.encoder
         self.self_embed, self.neighbour_embed, self.head = enc.self_embed, enc.neighbour_embed, enc.head
         self.norm, self.loc = enc.norm, net.loc
+        self.action_clip = float(net.action_clip)
         att = enc.attention
         if not att.batch_first or att.in_proj_weight is None or att.bias_k is not None or att.add_zero_attn:
             raise RLLabelError("this actor's attention layer has an unsupported configuration for export")
@@ -74,7 +76,7 @@ class DeterministicActor(nn.Module):
         lin = self.neighbour_embed[0]
         w_nb, w_self = lin.weight[:, : self.neigh_dim], lin.weight[:, self.neigh_dim:]
         pre = neighbours @ w_nb.t() + (e_self @ w_self.t() + lin.bias)[:, None, :]
-        e_nb = self.neighbour_embed[1:](pre)  # the ReLU (and anything after it)
+        e_nb = self.neighbour_embed[1:](pre)  # the activation (and anything after it)
         tokens = torch.cat([e_self[:, None, :], e_nb], 1)  # [N, 1 + K, E]
         valid = torch.cat([torch.ones_like(mask[:, :1]), mask], 1)  # [N, 1 + K]: the self token is never masked
         qkv = tokens @ self.in_proj_weight.t() + self.in_proj_bias  # [N, T, 3E]
@@ -88,7 +90,10 @@ class DeterministicActor(nn.Module):
         tokens = self.norm(tokens + self.out_proj(attn))
         w = valid.unsqueeze(-1).to(tokens.dtype)
         pooled = (tokens * w).sum(1) / w.sum(1)
-        return torch.tanh(self.loc(self.head(torch.cat([e_self, pooled], -1))))
+        loc = self.loc(self.head(torch.cat([e_self, pooled], -1)))
+        if self.action_clip != 1.0:
+            return torch.clamp(loc, -self.action_clip, self.action_clip) / self.action_clip
+        return torch.tanh(loc)
 
 
 @torch.no_grad()
@@ -107,7 +112,9 @@ def torch_actions(actor, own, neighbours, mask) -> np.ndarray:
     }, batch_size=[n])}, batch_size=[n])}, batch_size=[])
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         actor.eval()(td)
-    return td.get(ACTION).numpy()
+    from rllabel.models.policy import actor_net, env_actions
+
+    return env_actions(td.get(ACTION).numpy(), actor_net(actor).action_clip)
 
 
 def random_inputs(rng: np.random.Generator, n: int, k: int, own_dim: int, neigh_dim: int):

@@ -17,6 +17,37 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--use-angle=swiftshader", "--ena
                  "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run"]
 
 
+IN_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
+"""CI has the public data and Chromium: there a missing one is a failure, on a user's clone a named skip."""
+
+
+def missing(reason: str) -> None:
+    """Skip a test whose input is absent on this machine, or fail it under ``CI=true`` (where it must run)."""
+    if IN_CI:
+        pytest.fail(f"{reason} (CI=true: this test must run here)")
+    pytest.skip(reason)
+
+
+def require_real_data(subfolder: str = "") -> "Path":
+    """The public data folder (with ``subfolder`` in it): skipped without it, failed without it under CI."""
+    from pathlib import Path
+
+    from rllabel.data import data_root
+
+    root = data_root()
+    if root is None or (subfolder and not (Path(root) / subfolder).exists()):
+        missing(f"the public data{' (' + subfolder + ')' if subfolder else ''} is not here: set RLLABEL_DATA to a "
+                "data folder or provide ../shared/data")
+    return Path(root)
+
+
+def require_chromium() -> None:
+    from pathlib import Path
+
+    if not Path(CHROMIUM).is_file():
+        missing(f"{CHROMIUM} is missing: install it with 'apt-get install -y chromium' (.ci/run does this)")
+
+
 def free_port() -> int:
     """A loopback port nothing listens on now (for viewer servers under test)."""
     import socket

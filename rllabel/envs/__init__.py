@@ -23,8 +23,9 @@ def config_for(dataset, preset: str = "faithful", **overrides) -> LabelEnvConfig
 
 
 def make_env(dataset, split: str = "train", num_envs: int = 16, seed: int = 0, preset: str = "faithful",
-             config: LabelEnvConfig | None = None, **overrides):
-    """A :class:`LabelPlacementEnv` over ``split``'s scenes of ``dataset`` (a loaded Dataset)."""
+             config: LabelEnvConfig | None = None, action_clip: float = 1.0, **overrides):
+    """A :class:`LabelPlacementEnv` over ``split``'s scenes of ``dataset`` (a loaded Dataset); ``action_clip``
+    is the policy head's raw action range (see LabelPlacementEnv)."""
     from rllabel.envs.label_env import LabelPlacementEnv
 
     ids = split_indices(dataset, split)
@@ -32,7 +33,7 @@ def make_env(dataset, split: str = "train", num_envs: int = 16, seed: int = 0, p
         raise RLLabelError(f"split {split!r} of {dataset.name} has no scenes")
     cfg = config or config_for(dataset, preset, **overrides)
     scenes = [dataset.scenes[i] for i in ids]
-    return LabelPlacementEnv(scenes, dataset.kind, cfg, num_envs=num_envs, seed=seed)
+    return LabelPlacementEnv(scenes, dataset.kind, cfg, num_envs=num_envs, seed=seed, action_clip=action_clip)
 
 
 __all__ = ["LabelEnvConfig", "env_config", "config_for", "make_env", "split_indices", "SPLITS"]

@@ -6,7 +6,8 @@ Layout of a step's tensordict (``B`` scenes, ``M`` agent slots, ``K`` neighbours
   [B, M, K, 13], ``("agents", "observation", "neighbour_mask")`` [B, M, K];
 * ``("agents", "mask")`` [B, M]: the slot holds a present, policy-controlled label. Padded or absent
   slots and labels outside the curriculum's count are False: their reward is 0 and their action ignored;
-* ``("agents", "action")`` [B, M, 2] in [-1, 1];
+* ``("agents", "action")`` [B, M, 2]: in [-1, 1], or with ``action_clip`` c > 1 any real x, which the
+  simulation receives as clip(x, -c, c) / c (the authors' Gaussian head: c = 3);
 * ``("agents", "reward")`` [B, M, 1] and its terms ``("agents", "reward_terms", "occlusion" | "crossing" |
   "movement")``, which sum to it; ``("agents", "info", "occlusions" | "crossings")`` count events, ``("agents", "info", "counterfactual")``
   holds each label's counterfactual gain when ``counterfactual_horizon`` is set (zeros otherwise);
@@ -38,8 +39,10 @@ class LabelPlacementEnv(EnvBase):
     """Batched multi-agent label placement over recorded scenes, stepped by MuJoCo."""
 
     def __init__(self, scenes: list[Trajectories], kind: str, config: LabelEnvConfig, num_envs: int = 16,
-                 seed: int = 0, scene_pool=None, num_slots: int | None = None, device: str = "cpu"):
+                 seed: int = 0, scene_pool=None, num_slots: int | None = None, device: str = "cpu",
+                 action_clip: float = 1.0):
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
+        self.action_clip = float(action_clip)
         lay = config.layout
         bank = make_bank(scenes, lay.physics_dt, config.physics_steps_per_decision, config.physics_steps_per_row,
                          config.interpolate_objects, num_slots)
@@ -71,7 +74,8 @@ class LabelPlacementEnv(EnvBase):
             shape=(b,),
         )
         self.action_spec = Composite(
-            agents=Composite(action=Bounded(-1.0, 1.0, shape=(b, m, 2)), shape=agent_shape), shape=(b,)
+            agents=Composite(action=(Bounded(-1.0, 1.0, shape=(b, m, 2)) if self.action_clip == 1.0
+                                     else Unbounded(shape=(b, m, 2))), shape=agent_shape), shape=(b,)
         )
         self.reward_spec = Composite(agents=Composite(reward=Unbounded(shape=(b, m, 1)), shape=agent_shape), shape=(b,))
         self.done_spec = Composite(
@@ -102,6 +106,8 @@ class LabelPlacementEnv(EnvBase):
 
     def _step(self, tensordict: TensorDict) -> TensorDict:
         action = tensordict.get(("agents", "action")).detach().cpu().numpy()
+        if self.action_clip != 1.0:
+            action = np.clip(action, -self.action_clip, self.action_clip) / self.action_clip
         result = self.world.step(action)
         td = self._pack(self.world.obs, result, None)
         done = torch.from_numpy(result.done.reshape(-1, 1).copy())

@@ -60,13 +60,21 @@ def parse_methods(spec: str) -> list[tuple[str, str, str | None]]:
     for item in [s.strip() for s in spec.split(",") if s.strip()]:
         if item in BUILTIN_METHODS:
             out.append((item, item, None))
+        elif item == "authors":
+            out.append(("authors", "authors", None))
+        elif item.startswith("authors="):
+            out.append(("authors", "authors", item[len("authors="):]))
+        elif "=authors:" in item:
+            name, path = item.split("=authors:", 1)
+            out.append((name, "authors", path))
         elif item.startswith("rl="):
             out.append(("rl", "rl", item[3:]))
         elif "=rl:" in item:
             name, ckpt = item.split("=rl:", 1)
             out.append((name, "rl", ckpt))
         else:
-            raise RLLabelError(f"unknown method {item!r}; expected {', '.join(BUILTIN_METHODS)}, rl=CKPT or NAME=rl:CKPT")
+            raise RLLabelError(f"unknown method {item!r}; expected {', '.join(BUILTIN_METHODS)}, authors, authors=FILE.onnx, "
+                               "NAME=authors:FILE.onnx, rl=CKPT or NAME=rl:CKPT")
     names = [n for n, _, _ in out]
     if len(set(names)) != len(names):
         raise RLLabelError(f"method names must be unique, got {names}")
@@ -75,8 +83,13 @@ def parse_methods(spec: str) -> list[tuple[str, str, str | None]]:
     return out
 
 
-def make_policy(kind: str, config, dataset_name: str, checkpoint: str | None = None):
-    """A placement policy by name (the force baseline with its committed tuned weights)."""
+def make_policy(kind: str, config, dataset_name: str, checkpoint: str | None = None, scenes=None):
+    """A placement policy by name (the force baseline with its committed tuned weights).
+
+    ``checkpoint`` is the file of a learned method (``rl``: an rllabel checkpoint; ``authors``: an ONNX
+    file, None for the data set's default); ``scenes`` are the data set's scenes, from which the authors'
+    observation takes its speed scale.
+    """
     if kind == "no":
         from rllabel.baselines.no_management import NoManagement
 
@@ -93,6 +106,10 @@ def make_policy(kind: str, config, dataset_name: str, checkpoint: str | None = N
         from rllabel.training.teacher import LookaheadPolicy
 
         return LookaheadPolicy(dataset_name, lookahead_config(kind), kind)
+    if kind == "authors":
+        from rllabel.models.authors import AuthorsPolicy, resolve_model
+
+        return AuthorsPolicy(resolve_model(checkpoint, dataset_name), config, scenes or [])
     if kind == "rl":
         from rllabel.models.policy import load_policy
 
@@ -141,7 +158,7 @@ def evaluate(dataset, split: str, methods: list[tuple[str, str, str | None]], ou
     rows = []
     timings = {}
     for name, kind, ckpt in methods:
-        policy = make_policy(kind, cfg, dataset.name, ckpt)
+        policy = make_policy(kind, cfg, dataset.name, ckpt, dataset.scenes)
         t0 = time.perf_counter()
         method_cfg = replace(cfg, **getattr(policy, "env_overrides", {}))
         world = make_world(scenes, dataset.kind, method_cfg, seed=seed)
@@ -156,7 +173,7 @@ def evaluate(dataset, split: str, methods: list[tuple[str, str, str | None]], ou
             per.append(m)
             rows.append({"method": name, "scene": scene_id, **{key: m[key] for key in METRICS}})
             if out:
-                save_rollout(out / "rollouts" / name / f"{scene_id}.npz", rec, k, dataset.scenes[scene_id], cfg)
+                save_rollout(out / "rollouts" / name / f"{scene_id}.npz", rec, k, dataset.scenes[scene_id], method_cfg)
         agg = pool(per)
         if ckpt:
             agg["checkpoint"] = ckpt
@@ -204,11 +221,12 @@ def format_table(result: dict) -> str:
     """Table 2 layout for one data set, with the paper's rows and the calibration reference beside it."""
     name = result["dataset"]
     lines = [f"## {name} ({result['split']} scenes {result['scenes']})", "",
-             "| method | OCC | INT | DIST (m) | DIST (%) | OCC_labels | OCC_objects | OCC_own |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| method | OCC | INT | DIST (m) | DIST (%) | OCC_labels | OCC_objects | OCC_own | OCC_union |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for m, v in result["methods"].items():
         lines.append(f"| {m} | {v['OCC']:.3f} | {v['INT']:.3f} | {v['DIST_m']:+.2f} | {v['DIST_pct']:+.1f} | "
-                     f"{v['OCC_labels']:.3f} | {v['OCC_objects']:.3f} | {v['OCC_own']:.3f} |")
+                     f"{v['OCC_labels']:.3f} | {v['OCC_objects']:.3f} | {v['OCC_own']:.3f} | "
+                     f"{v.get('OCC_union', float('nan')):.3f} |")
     paper = PAPER_TABLE2.get(name)
     if paper:
         lines += ["", "Paper (Table 2): " + "; ".join(

@@ -14,14 +14,19 @@ from rllabel.geometry.occlusion import distinct_count
 
 
 def run_quick(world: LabelWorld, policy, scene_ids: np.ndarray) -> dict:
-    """Play ``policy`` on ``scene_ids`` (one per environment); per-environment OCC, INT, DIST_m arrays."""
+    """Play ``policy`` on ``scene_ids`` (one per environment); per-environment OCC, INT, DIST_m arrays, and
+    the reward the world's configuration gives over the controlled label-decisions."""
     b, m = world.num_envs, world.num_slots
+    if hasattr(policy, "bind"):  # methods that read the world itself (planners, the authors' adapter)
+        policy.bind(world)
     world.reset(scene_ids=np.asarray(scene_ids))
     policy.reset(b, m)
     occ = np.zeros(b); cross = np.zeros(b); frames = np.zeros(b)
+    reward = np.zeros(b); decisions = np.zeros(b)
     lab_path = np.zeros((b, m)); obj_path = np.zeros((b, m)); seen = np.zeros((b, m), bool)
     prev_lab = prev_obj = prev_pres = None
     done = np.zeros(b, bool)
+    done_before = done.copy()  # scenes that ended earlier in the batch keep stepping: their decisions do not count
 
     def accumulate():
         nonlocal prev_lab, prev_obj, prev_pres
@@ -48,12 +53,20 @@ def run_quick(world: LabelWorld, policy, scene_ids: np.ndarray) -> dict:
         if policy.output == "offset":
             done = world.step_offsets(policy(None, world.view(world_frame=True)), policy.square_half)
         else:
-            done = world.step(policy(world.obs, world.view())).done
+            res = world.step(policy(world.obs, world.view()))
+            done = res.done
+            live = res.controlled & ~done_before[:, None]
+            reward[:] += (res.reward * live).sum(1)
+            decisions[:] += live.sum(1)
         accumulate()
+        done_before = done.copy()
     extra = np.where(seen, lab_path - obj_path, 0.0)
     labels = np.maximum(seen.sum(1), 1)
     return {
         "OCC": occ / np.maximum(frames, 1), "INT": cross / np.maximum(frames, 1),
         "DIST_m": extra.sum(1) / labels, "label_frames": frames, "labels": seen.sum(1),
         "extra_m": extra.sum(1),
+        # The task's reward summed over each scene's controlled label-decisions (policies that act every
+        # physics step get none), and how many such decisions there were.
+        "reward": reward, "decisions": decisions,
     }

@@ -32,7 +32,7 @@ import numpy as np
 from rllabel.errors import RLLabelError
 
 METRIC_LABELS = {
-    "OCC": "OCC", "OCC_labels": "OCC labels", "OCC_objects": "OCC objects", "OCC_own": "OCC own",
+    "OCC": "OCC", "OCC_labels": "OCC labels", "OCC_objects": "OCC objects", "OCC_own": "OCC own", "OCC_union": "OCC union (authors' log)",
     "INT": "INT", "DIST_m": "DIST (m)", "DIST_pct": "DIST (%)", "occluded_area": "occluded area",
     "jitter": "jitter (px/s²)", "leader_length": "leader (px)", "offscreen": "off-screen", "readable": "readable",
 }

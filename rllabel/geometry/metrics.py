@@ -5,6 +5,9 @@ Definitions (CONTRACTS.md): every physics step is a sample; only label-frames wh
 * ``OCC``: distinct other labels and objects first hit by the label's 3 x 3 grid of rays (own object not
   counted), mean over label-frames; ``OCC_labels`` / ``OCC_objects`` count only labels / only objects;
   ``OCC_own`` counts the own object too (the authors' code as written).
+* ``OCC_union``: the authors' logged aggregation (``PlayerGroup.SaveMetricToJson``): per frame, the union
+  of the ids occluded by any label (own object counted, as their ray filter does), divided by the labels
+  present; an object hidden by two labels counts once.
 * ``INT``: other leader lines strictly crossed by the label's leader line, mean over label-frames.
 * ``DIST_m``: label path length minus its object's path length, per label per scene (metres, physics-step
   sampling); ``DIST_pct`` = sum of extra paths / sum of object paths x 100.
@@ -31,7 +34,7 @@ from rllabel.geometry.crossings import crossing_counts, crossing_matrix
 from rllabel.geometry.occlusion import DEFAULT_GRID, SceneState, distinct_count, first_hits, project_state
 from rllabel.scene.layout import Layout
 
-METRICS = ("OCC", "OCC_labels", "OCC_objects", "OCC_own", "INT", "DIST_m", "DIST_pct", "occluded_area",
+METRICS = ("OCC", "OCC_labels", "OCC_objects", "OCC_own", "OCC_union", "INT", "DIST_m", "DIST_pct", "occluded_area",
            "jitter", "leader_length", "offscreen", "readable")
 READABLE_SECONDS = 0.5
 STILL_SPEED = 0.25
@@ -84,6 +87,15 @@ def occluded_area(cam1: Camera, state: SceneState, layout: Layout, grid: int = A
     return hidden.mean(-1) * pres
 
 
+def union_count(first_hit: np.ndarray, present: np.ndarray, num_targets: int) -> np.ndarray:
+    """[T] distinct targets hit by the rays of any present label in each frame (first_hit [T, M, R])."""
+    t = first_hit.shape[0]
+    hit = np.where(present[..., None], first_hit, -1).reshape(t, -1)
+    seen = np.zeros((t, num_targets + 1), bool)
+    seen[np.arange(t)[:, None], np.where(hit >= 0, hit, num_targets)] = True
+    return seen[:, :num_targets].sum(-1)
+
+
 def _runs_at_least(ok: np.ndarray, length: int) -> np.ndarray:
     """[T, M] bool: the sample lies in a run of ``ok`` at least ``length`` samples long (per column)."""
     t, m = ok.shape
@@ -109,6 +121,7 @@ def scene_metrics(cam1: Camera, object_pos: np.ndarray, present: np.ndarray, off
     t, m, _ = object_pos.shape
     label_pos = np.concatenate([object_pos + offsets, np.full((t, m, 1), layout.label_height)], -1)
     occ = np.zeros((t, m)); occ_l = np.zeros((t, m)); occ_o = np.zeros((t, m)); occ_own = np.zeros((t, m))
+    union = np.zeros(t)
     cross = np.zeros((t, m))
     label_px = np.zeros((t, m, 2)); object_px = np.zeros((t, m, 2)); offscreen = np.zeros((t, m), bool)
     area = np.zeros((t, m))
@@ -122,6 +135,7 @@ def scene_metrics(cam1: Camera, object_pos: np.ndarray, present: np.ndarray, off
         occ_l[sl] = distinct_count(hits, 0, m)
         occ_o[sl] = distinct_count(hits, m)
         occ_own[sl] = distinct_count(hits_own)
+        union[sl] = union_count(hits_own, st.present, 2 * m)
         cross[sl] = crossing_counts(proj.label_tan, proj.object_tan, st.present)
         label_px[sl] = cam.uv_to_pixels(cam.tangent_to_uv(proj.label_tan))
         object_px[sl] = cam.uv_to_pixels(cam.tangent_to_uv(proj.object_tan))
@@ -149,6 +163,7 @@ def scene_metrics(cam1: Camera, object_pos: np.ndarray, present: np.ndarray, off
     mean = lambda x: float((x * pres).sum() / max(frames, 1))
     out = {
         "OCC": mean(occ), "OCC_labels": mean(occ_l), "OCC_objects": mean(occ_o), "OCC_own": mean(occ_own),
+        "OCC_union": float(union.sum() / max(frames, 1)),
         "INT": mean(cross),
         "DIST_m": float(extra.mean()) if extra.size else 0.0,
         "DIST_pct": float(100 * extra.sum() / max(obj_step.sum(), 1e-9)),
@@ -168,7 +183,7 @@ def pool(per_scene: list[dict]) -> dict:
     """Aggregate scene metrics: frame-weighted means for per-frame metrics, label means for DIST."""
     frames = np.array([s["_label_frames"] for s in per_scene], float)
     out = {}
-    for key in ("OCC", "OCC_labels", "OCC_objects", "OCC_own", "INT", "occluded_area", "leader_length",
+    for key in ("OCC", "OCC_labels", "OCC_objects", "OCC_own", "OCC_union", "INT", "occluded_area", "leader_length",
                 "offscreen", "readable"):
         out[key] = float((np.array([s[key] for s in per_scene]) * frames).sum() / max(frames.sum(), 1))
     jf = np.array([s["_jitter_frames"] for s in per_scene], float)

@@ -17,12 +17,18 @@ import torch
 from torch import nn
 
 
-def mlp(sizes: list[int], last_act: bool = True) -> nn.Sequential:
+ACTIVATIONS = {"relu": nn.ReLU, "swish": nn.SiLU}
+"""Hidden activations: 'swish' (x * sigmoid(x)) is what the authors' ML-Agents networks use."""
+
+
+def mlp(sizes: list[int], last_act: bool = True, activation: str = "relu") -> nn.Sequential:
+    if activation not in ACTIVATIONS:
+        raise ValueError(f"unknown activation {activation!r}; expected one of {', '.join(ACTIVATIONS)}")
     layers: list[nn.Module] = []
     for i in range(len(sizes) - 1):
         layers.append(nn.Linear(sizes[i], sizes[i + 1]))
         if i < len(sizes) - 2 or last_act:
-            layers.append(nn.ReLU())
+            layers.append(ACTIVATIONS[activation]())
     return nn.Sequential(*layers)
 
 
@@ -30,13 +36,13 @@ class NeighbourEncoder(nn.Module):
     """Self + masked neighbour attention -> a fixed-size embedding per label."""
 
     def __init__(self, self_dim: int, neighbour_dim: int, embed: int = 128, heads: int = 4, hidden: int = 256,
-                 layers: int = 2):
+                 layers: int = 2, activation: str = "relu"):
         super().__init__()
-        self.self_embed = mlp([self_dim, embed])
-        self.neighbour_embed = mlp([neighbour_dim + embed, embed])
+        self.self_embed = mlp([self_dim, embed], activation=activation)
+        self.neighbour_embed = mlp([neighbour_dim + embed, embed], activation=activation)
         self.attention = nn.MultiheadAttention(embed, heads, batch_first=True)
         self.norm = nn.LayerNorm(embed)
-        self.head = mlp([2 * embed] + [hidden] * layers)
+        self.head = mlp([2 * embed] + [hidden] * layers, activation=activation)
         self.out_dim = hidden
 
     def forward(self, own: torch.Tensor, neighbours: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:

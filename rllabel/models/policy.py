@@ -1,8 +1,10 @@
 """Actor and critic as TorchRL modules, built from the environment's specs, and checkpoint loading.
 
 * actor: ``TensorDictModule`` (encoder + Gaussian head: loc, state-independent scale) inside a
-  ``ProbabilisticActor`` with a ``TanhNormal`` distribution, so actions lie in [-1, 1]. Evaluation uses
-  the deterministic (mode) action.
+  ``ProbabilisticActor``. The default head is the authors' (ML-Agents): a plain Gaussian whose sample x is
+  the stored action, learned log-std starting at 0, and the environment applies clip(x, -3, 3) / 3
+  (``ACTION_CLIP``); the earlier head, a ``TanhNormal`` in [-1, 1], stays available as ``head='tanh-normal'``
+  (older checkpoints load with it). Evaluation uses the deterministic (mean) action, mapped the same way.
 * critic: a separate encoder and a linear value head, as a ``ValueOperator``. With ``critic_future`` the
   critic's input additionally holds the objects' recorded future positions (an asymmetric critic: it is
   used in training only, where the trajectories are known in advance).
@@ -17,7 +19,7 @@ import torch
 from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.envs.utils import ExplorationType, set_exploration_type
-from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
+from torchrl.modules import IndependentNormal, ProbabilisticActor, TanhNormal, ValueOperator
 
 from rllabel.errors import RLLabelError
 from rllabel.models.encoder import NeighbourEncoder
@@ -30,9 +32,16 @@ ACTION = ("agents", "action")
 VALUE = ("agents", "state_value")
 
 
+HEADS = ("clipped-normal", "tanh-normal")
+ACTION_CLIP = 3.0
+"""The 'clipped-normal' head's environment action is clip(x, -ACTION_CLIP, ACTION_CLIP) / ACTION_CLIP."""
+LEGACY_MODEL = {"activation": "relu", "head": "tanh-normal"}
+"""What a checkpoint written before these fields existed was trained with."""
+
+
 @dataclass(frozen=True)
 class ModelConfig:
-    """Sizes of the networks (defaults: the authors' implementation)."""
+    """Sizes and heads of the networks (defaults: the authors' implementation)."""
 
     embed: int = 128
     """Self and neighbour embedding width."""
@@ -42,22 +51,62 @@ class ModelConfig:
     """Width of the MLP after the concatenation."""
     layers: int = 2
     """Depth of that MLP."""
-    init_log_std: float = -0.5
-    """Initial log standard deviation of the Gaussian policy (before tanh)."""
+    init_log_std: float = 0.0
+    """Initial log standard deviation of the Gaussian policy (ML-Agents: 0)."""
+    activation: str = "swish"
+    """Hidden activation: 'swish' (ML-Agents) or 'relu'."""
+    head: str = "clipped-normal"
+    """'clipped-normal' (ML-Agents: Gaussian sample x, environment action clip(x, -3, 3) / 3) or
+    'tanh-normal' (a TanhNormal whose samples already lie in [-1, 1])."""
+
+    def __post_init__(self):
+        if self.head not in HEADS:
+            raise RLLabelError(f"unknown policy head {self.head!r}; expected one of {', '.join(HEADS)}")
+        if self.embed % self.heads:
+            raise RLLabelError(f"embedding width {self.embed} is not a multiple of the {self.heads} attention heads")
+
+    @property
+    def action_clip(self) -> float:
+        """Raw actions are mapped to clip(x, -c, c) / c before they reach the simulation (1 = already in range)."""
+        return ACTION_CLIP if self.head == "clipped-normal" else 1.0
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ModelConfig":
+        """From a checkpoint's or config.json's ``model`` entry; entries older files lack get their old values."""
+        known = {f for f in cls.__dataclass_fields__}
+        return cls(**{**LEGACY_MODEL, **{k: v for k, v in d.items() if k in known}})
+
+
+def env_actions(raw, action_clip: float):
+    """The simulation's action in [-1, 1] from a policy's raw action (numpy or torch)."""
+    if action_clip == 1.0:
+        return raw
+    return raw.clip(-action_clip, action_clip) / action_clip
 
 
 class ActorNet(nn.Module):
     def __init__(self, own_dim: int, neigh_dim: int, action_dim: int, cfg: ModelConfig):
         super().__init__()
-        self.encoder = NeighbourEncoder(own_dim, neigh_dim, cfg.embed, cfg.heads, cfg.hidden, cfg.layers)
+        self.encoder = NeighbourEncoder(own_dim, neigh_dim, cfg.embed, cfg.heads, cfg.hidden, cfg.layers,
+                                        cfg.activation)
         self.loc = nn.Linear(self.encoder.out_dim, action_dim)
         nn.init.zeros_(self.loc.bias)
-        self.loc.weight.data.mul_(0.01)
+        if cfg.head == "clipped-normal":  # ML-Agents: Kaiming-normal kernel scaled by 0.2
+            nn.init.kaiming_normal_(self.loc.weight)
+            self.loc.weight.data.mul_(0.2)
+        else:
+            self.loc.weight.data.mul_(0.01)
         self.log_std = nn.Parameter(torch.full((action_dim,), cfg.init_log_std))
+        self.max_log_std = 2.0 if cfg.head == "clipped-normal" else 1.0
+        self.action_clip = cfg.action_clip
+
+    def mean_action(self, loc: torch.Tensor) -> torch.Tensor:
+        """The deterministic simulation action in [-1, 1] for the head's ``loc``."""
+        return env_actions(loc, self.action_clip) if self.action_clip != 1.0 else torch.tanh(loc)
 
     def forward(self, own, neighbours, mask):
         loc = self.loc(self.encoder(own, neighbours, mask))
-        scale = self.log_std.clamp(-5.0, 1.0).exp().expand_as(loc)
+        scale = self.log_std.clamp(-20.0 if self.max_log_std == 2.0 else -5.0, self.max_log_std).exp().expand_as(loc)
         return loc, scale
 
 
@@ -69,7 +118,7 @@ class CriticNet(nn.Module):
         super().__init__()
         self.future_dim = future_dim
         self.encoder = NeighbourEncoder(own_dim + future_dim, neigh_dim + future_dim, cfg.embed, cfg.heads,
-                                        cfg.hidden, cfg.layers)
+                                        cfg.hidden, cfg.layers, cfg.activation)
         self.value = nn.Linear(self.encoder.out_dim, 1)
 
     def forward(self, own, neighbours, mask, own_future=None, neighbour_future=None):
@@ -77,6 +126,11 @@ class CriticNet(nn.Module):
             own = torch.cat([own, own_future], -1)
             neighbours = torch.cat([neighbours, neighbour_future], -1)
         return self.value(self.encoder(own, neighbours, mask))
+
+
+def actor_net(actor) -> "ActorNet":
+    """The :class:`ActorNet` inside a ProbabilisticActor built by :func:`make_actor`."""
+    return actor.module[0].module
 
 
 def dims_from_env(env) -> tuple[int, int, int]:
@@ -87,9 +141,13 @@ def dims_from_env(env) -> tuple[int, int, int]:
 def make_actor(own_dim: int, neigh_dim: int, action_dim: int, cfg: ModelConfig = ModelConfig()) -> ProbabilisticActor:
     net = TensorDictModule(ActorNet(own_dim, neigh_dim, action_dim, cfg), in_keys=[OWN, NEIGH, NMASK],
                            out_keys=[("agents", "loc"), ("agents", "scale")])
+    if cfg.head == "clipped-normal":  # the raw Gaussian sample is the action; the environment clips it
+        dist, kwargs = IndependentNormal, {"tanh_loc": False}
+    else:
+        dist, kwargs = TanhNormal, {"low": -1.0, "high": 1.0}
     return ProbabilisticActor(
         net, in_keys={"loc": ("agents", "loc"), "scale": ("agents", "scale")}, out_keys=[ACTION],
-        distribution_class=TanhNormal, distribution_kwargs={"low": -1.0, "high": 1.0},
+        distribution_class=dist, distribution_kwargs=kwargs,
         return_log_prob=True, log_prob_key=("agents", "action_log_prob"),
     )
 
@@ -126,8 +184,11 @@ def load_checkpoint(path) -> dict:
 
 def actor_from_state(state: dict, path="checkpoint"):
     dims = tuple(state["dims"])
-    cfg = ModelConfig(**state["model"])
-    actor = make_actor(*dims, cfg)
+    try:
+        cfg = ModelConfig.from_dict(state["model"])
+        actor = make_actor(*dims, cfg)
+    except (TypeError, ValueError, AssertionError, RLLabelError) as err:
+        raise RLLabelError(f"{path} declares a model that cannot be built ({err})") from None
     try:
         actor.load_state_dict(state["actor"])
     except RuntimeError as err:
@@ -142,9 +203,11 @@ class LearnedPolicy:
     control_period = 5
     square_half = None
 
-    def __init__(self, actor, name: str = "rl", residual_force: str | None = None, residual_dead_band: float = 0.0):
+    def __init__(self, actor, name: str = "rl", residual_force: str | None = None, residual_dead_band: float = 0.0,
+                 action_clip: float | None = None):
         self.actor = actor.eval()
         self.name = name
+        self.action_clip = float(action_clip if action_clip is not None else actor_net(actor).action_clip)
         self.env_overrides = {"residual_force": residual_force} if residual_force else {}
         if residual_force and residual_dead_band:
             self.env_overrides["residual_dead_band"] = float(residual_dead_band)
@@ -165,12 +228,12 @@ class LearnedPolicy:
         }, batch_size=[b, m])}, batch_size=[b, m])}, batch_size=[b])
         with set_exploration_type(ExplorationType.DETERMINISTIC):
             self.actor(td)
-        return td.get(ACTION).numpy().astype(float)
+        return env_actions(td.get(ACTION).numpy().astype(float), self.action_clip)
 
 
 def load_policy(path, env_config=None, name: str = "rl") -> LearnedPolicy:
     state = load_checkpoint(path)
-    actor, dims, _ = actor_from_state(state, path)
+    actor, dims, model_cfg = actor_from_state(state, path)
     residual = state.get("residual_force") or None
     if env_config is not None:
         from rllabel.envs.observations import NEIGHBOUR_DIM, SELF_DIM
@@ -178,4 +241,4 @@ def load_policy(path, env_config=None, name: str = "rl") -> LearnedPolicy:
         expect = (env_config.observation.frame_stack * SELF_DIM + (2 if residual else 0), NEIGHBOUR_DIM, 2)
         if tuple(dims) != expect:
             raise RLLabelError(f"checkpoint {path} expects observations {dims}, this configuration gives {expect}")
-    return LearnedPolicy(actor, name, residual, float(state.get("residual_dead_band", 0.0)))
+    return LearnedPolicy(actor, name, residual, float(state.get("residual_dead_band", 0.0)), model_cfg.action_clip)

@@ -1,10 +1,12 @@
 """Typed training configuration (PPO and curriculum), separate from the environment's configuration.
 
-Defaults follow the authors' ML-Agents settings where they carry over (REFERENCE.md): learning rate 3e-4
-with linear decay, clip 0.2, GAE lambda 0.95, gamma 0.995, 3 epochs, minibatch 1024, entropy 0.002 (NBA) /
-0.001 (STU), horizon 256 (NBA) / 128 (STU), and the curriculum on the number of controlled labels.
-The buffer is smaller than the authors' 204,800 agent-steps so that a CPU iteration stays short; what a
-CPU budget needs is documented in the README beside the measured ablations.
+The defaults are the recipe the authors' trainer ran (their ML-Agents PPO, ``C_NBA.yaml`` / ``C_STU.yaml``
+and its ``optimizer_torch.py``): a buffer of 204,800 agent-steps updated for 3 epochs in minibatches of
+1024; learning rate 3e-4, clip epsilon 0.2 -> 0.1 and entropy beta 0.002 (NBA) / 0.001 (STU) -> 1e-5, all
+decaying linearly over the run's total steps; GAE lambda 0.95, gamma 0.995; time horizon 256 (NBA) / 128
+(STU); a clipped squared-error value loss with weight 0.5; no gradient-norm clipping; the curriculum on the
+number of controlled labels by training progress; no behaviour-cloning warm start. ``LEGACY_PPO`` holds the
+settings rllabel trained with before (kept to measure what the recipe changes).
 """
 
 from __future__ import annotations
@@ -19,23 +21,38 @@ class TrainConfig:
     """Everything ``rllabel train`` needs besides the data set."""
 
     total_steps: int = 4_000_000
-    """Agent-decisions to train for (one label's decision = one step, as ML-Agents counts)."""
-    num_envs: int = 64
+    """Agent-decisions to train for (one label's decision = one step, as ML-Agents counts); every schedule
+    decays over this many steps."""
+    num_envs: int = 32
     """Scenes collected side by side."""
-    horizon: int = 64
-    """Decisions per environment per collection (the authors' time horizon is 256 NBA / 128 STU)."""
+    horizon: int = 256
+    """Decisions per environment per collection (the authors' time horizon: 256 NBA, 128 STU)."""
+    buffer_size: int = 204_800
+    """Agent-steps gathered (over as many collections as it takes) before each PPO update (ML-Agents'
+    buffer_size); 0 = update after every collection."""
     epochs: int = 3
-    minibatch: int = 2048
+    minibatch: int = 1024
     """Agent-steps per gradient step."""
     lr: float = 3e-4
     lr_decay: bool = True
     """Linear decay to zero over training."""
     clip: float = 0.2
+    clip_final: float = 0.1
+    """Clip epsilon at the end of training (linear decay from ``clip``; equal to ``clip`` = constant)."""
     gamma: float = 0.995
     lmbda: float = 0.95
     entropy: float = 0.002
+    """Entropy weight (ML-Agents' beta, which weighs the entropy averaged over the action's components)."""
+    entropy_final: float | None = 1e-5
+    """Entropy weight at the end of training (linear decay from ``entropy``)."""
     value_coef: float = 0.5
-    max_grad_norm: float = 1.0
+    value_loss: str = "l2"
+    """Critic loss: 'l2' (squared error, ML-Agents) or 'smooth_l1'."""
+    clip_value: bool = True
+    """Clip the value prediction's change to the current clip epsilon around the collected value and take the
+    worse of the two losses (ML-Agents' trust-region value loss)."""
+    max_grad_norm: float = 0.0
+    """Gradient-norm clipping (0 = none, as ML-Agents)."""
     reward_scale: float = 1.0
     """Rewards are multiplied by this before learning (normalising the terms' magnitude)."""
     curriculum: tuple[tuple[float, int], ...] = ((0.0, 3), (0.2, 5), (0.4, 7), (0.6, 10))
@@ -44,8 +61,9 @@ class TrainConfig:
     """Behaviour-cloning updates on the tuned force baseline's actions before PPO (0 = off)."""
     warm_start_log_std: float = -1.5
     """Policy log standard deviation (before tanh) when PPO starts from the imitated policy."""
-    eval_every: int = 5
-    """Iterations between validation evaluations (full validation scenes, deterministic actions)."""
+    eval_every: int = 1
+    """Updates between evaluations (the validation scenes, and the faithful reward on the train scenes; both
+    deterministic, every label controlled)."""
     residual: bool = False
     """Train the residual variant: actions correct the tuned force baseline (see LabelEnvConfig.residual_force)."""
     offset_path_penalty: float = 0.0
@@ -84,17 +102,71 @@ class TrainConfig:
     """Collector processes (TorchRL MultiSyncCollector when > 1; needs a fixed number of controlled labels)."""
 
 
-def train_config(dataset: str, preset: str = "faithful", **overrides) -> TrainConfig:
-    """Defaults per data set; ``paper-text`` uses the paper's curriculum (NBA 2 -> 10 in steps of 2)."""
+LEGACY_PPO = dict(
+    num_envs=64, horizon=64, buffer_size=0, minibatch=2048, clip_final=0.2, entropy_final=None, value_loss="smooth_l1",
+    clip_value=False, max_grad_norm=1.0, eval_every=5,
+    model=ModelConfig(init_log_std=-0.5, activation="relu", head="tanh-normal"),
+)
+"""rllabel's PPO settings before the authors' recipe: a TanhNormal head at log-std -0.5 with ReLU, short
+horizon, an update after every 4k-decision collection, smooth-L1 value loss, gradient clipping at 1, constant
+epsilon and entropy weight (``entropy_final`` None = constant)."""
+RECIPES = ("mlagents", "legacy")
+
+
+def train_config(dataset: str, preset: str = "faithful", recipe: str = "mlagents", **overrides) -> TrainConfig:
+    """Defaults per data set; ``paper-text`` uses the paper's curriculum (NBA 2 -> 10 in steps of 2);
+    ``recipe='legacy'`` applies :data:`LEGACY_PPO`."""
+    from rllabel.errors import RLLabelError
+
+    if recipe not in RECIPES:
+        raise RLLabelError(f"unknown training recipe {recipe!r}; expected one of {', '.join(RECIPES)}")
     stu = dataset == "stu"
     cfg = TrainConfig(
         entropy=0.001 if stu else 0.002,
+        horizon=128 if stu else 256,
         curriculum=((0.0, 4), (0.25, 8), (0.4, 12), (0.5, 16), (0.6, 20)) if stu else ((0.0, 3), (0.2, 5), (0.4, 7), (0.6, 10)),
     )
+    if recipe == "legacy":
+        cfg = replace(cfg, **LEGACY_PPO)
     if preset == "paper-text":
         cfg = replace(cfg, curriculum=((0.0, 4), (0.2, 8), (0.4, 12), (0.6, 16), (0.8, 20)) if stu
                       else ((0.0, 2), (0.2, 4), (0.4, 6), (0.6, 8), (0.8, 10)))
     return replace(cfg, **overrides) if overrides else cfg
+
+
+def config_from_dict(t: dict) -> TrainConfig:
+    """A :class:`TrainConfig` from a run's ``config.json`` ``train`` entry; a run recorded before a field existed
+    gets the value it actually ran with (:data:`LEGACY_PPO` for the PPO settings, older model defaults)."""
+    t = dict(t)
+    legacy = "buffer_size" not in t
+    known = set(TrainConfig.__dataclass_fields__)
+    if legacy:
+        for k, v in LEGACY_PPO.items():
+            if k != "model" and k not in t:
+                t[k] = v
+    t["model"] = ModelConfig.from_dict(t.get("model", {}))
+    for k in ("curriculum",):
+        if k in t:
+            t[k] = tuple(tuple(c) for c in t[k])
+    for k in ("yaw_range", "pitch_range", "critic_lookahead", "augment"):
+        if k in t:
+            t[k] = tuple(t[k])
+    return TrainConfig(**{k: v for k, v in t.items() if k in known})
+
+
+def linear(start: float, end: float | None, fraction: float) -> float:
+    """ML-Agents' linear schedule: ``start`` at the beginning, ``end`` at the end (None = constant)."""
+    if end is None:
+        return start
+    f = min(max(fraction, 0.0), 1.0)
+    return (start - end) * (1.0 - f) + end
+
+
+def schedules(cfg: TrainConfig, fraction: float) -> dict:
+    """Learning rate, clip epsilon and entropy weight at ``fraction`` of training."""
+    return {"lr": linear(cfg.lr, 1e-10 if cfg.lr_decay else cfg.lr, fraction),
+            "clip": linear(cfg.clip, cfg.clip_final, fraction),
+            "entropy": linear(cfg.entropy, cfg.entropy_final, fraction)}
 
 
 def controlled_at(cfg: TrainConfig, fraction: float) -> int:

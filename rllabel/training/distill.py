@@ -72,7 +72,7 @@ def fit(actor, critic, data: dict, updates: int, batch: int = 1024, lr: float = 
     for _ in range(updates):
         idx = torch.randint(0, n, (min(batch, n),), generator=gen)
         loc, _ = actor_net(data["own"][idx], data["neighbours"][idx], data["neighbour_mask"][idx])
-        bc = ((torch.tanh(loc) - target[idx]) ** 2).mean()
+        bc = ((actor_net.mean_action(loc) - target[idx]) ** 2).mean()
         v = critic_net(data["own"][idx], data["neighbours"][idx], data["neighbour_mask"][idx])
         vl = (((v - ret[idx]) / ret_scale) ** 2).mean()
         opt.zero_grad()

@@ -32,9 +32,9 @@ from rllabel.envs import config_for, make_env, split_indices
 from rllabel.errors import RLLabelError
 from rllabel.evaluation.quick import run_quick
 from rllabel.evaluation.rollout import make_world
-from rllabel.models.policy import (ACTION, VALUE, LearnedPolicy, dims_from_env, make_actor,
+from rllabel.models.policy import (ACTION, VALUE, LearnedPolicy, actor_net, dims_from_env, make_actor,
                                    make_critic, policy_state)
-from rllabel.training.config import TrainConfig, controlled_at
+from rllabel.training.config import TrainConfig, controlled_at, schedules
 
 KEYS = dict(action=ACTION, sample_log_prob=("agents", "action_log_prob"), value=VALUE,
             reward=("agents", "reward"), done=("agents", "done"), terminated=("agents", "terminated"),
@@ -93,15 +93,34 @@ def make_collector(dataset, env, actor, env_cfg, cfg: TrainConfig):
 
 
 def validation_score(dataset, actor, env_cfg, scene_ids) -> dict:
-    """OCC, INT, DIST_m and the objective of the deterministic policy on ``scene_ids``."""
+    """OCC, INT, DIST_m, the objective and the reward per label-decision of the deterministic policy on
+    ``scene_ids``, every label controlled."""
+    return method_score(dataset, LearnedPolicy(actor), env_cfg, scene_ids)
+
+
+def method_score(dataset, policy, env_cfg, scene_ids) -> dict:
+    """The same scores for any placement method (the yardsticks of a learning curve are scored this way)."""
     world = make_world([dataset.scenes[i] for i in scene_ids], dataset.kind, env_cfg)
-    m = run_quick(world, LearnedPolicy(actor), np.arange(world.num_envs))
+    m = run_quick(world, policy, np.arange(world.num_envs))
     frames = m["label_frames"].sum()
     out = {"OCC": float((m["OCC"] * m["label_frames"]).sum() / frames),
            "INT": float((m["INT"] * m["label_frames"]).sum() / frames),
            "DIST_m": float(m["extra_m"].sum() / m["labels"].sum())}
     out["objective"] = out["OCC"] + out["INT"] + 0.01 * out["DIST_m"]
+    out["reward"] = float(m["reward"].sum() / max(m["decisions"].sum(), 1))
     return out
+
+
+def faithful_config(env_cfg):
+    """The paper's task for scoring: rllabel's reward variants off, the authors' fixed viewpoint."""
+    return replace(env_cfg, reward=replace(env_cfg.reward, offset_path_penalty=0.0), yaw_range=(0.0, 0.0),
+                   pitch_range=(45.0, 45.0), counterfactual_horizon=0)
+
+
+def explained_variance(value: torch.Tensor, target: torch.Tensor) -> float:
+    """1 - Var(target - value) / Var(target): how much of the return the critic explains (1 = all)."""
+    var = float(target.var())
+    return float("nan") if var == 0 else 1.0 - float((target - value).var()) / var
 
 
 def policy_env(env_cfg) -> dict:
@@ -185,12 +204,16 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
     # Only the training environment replays counterfactuals; validation and distillation never need them.
     train_env_cfg = replace(env_cfg, counterfactual_horizon=cfg.counterfactual_horizon)
     val_ids = split_indices(dataset, "val")
-    env = make_env(dataset, "train", num_envs=cfg.num_envs, seed=cfg.seed, config=train_env_cfg)
+    env = make_env(dataset, "train", num_envs=cfg.num_envs, seed=cfg.seed, config=train_env_cfg,
+                   action_clip=cfg.model.action_clip)
     dims = dims_from_env(env)
     actor = make_actor(*dims, cfg.model)
     critic = make_critic(dims[0], dims[1], cfg.model, env.world.future_dim)
-    loss = ClipPPOLoss(actor, critic, clip_epsilon=cfg.clip, entropy_coeff=cfg.entropy, critic_coeff=cfg.value_coef,
-                       loss_critic_type="smooth_l1", normalize_advantage=False)
+    # ML-Agents weighs the entropy averaged over the action's components; TorchRL's Normal sums them.
+    entropy_per_component = 1.0 / dims[2] if cfg.model.head == "clipped-normal" else 1.0
+    loss = ClipPPOLoss(actor, critic, clip_epsilon=cfg.clip, entropy_coeff=cfg.entropy * entropy_per_component,
+                       critic_coeff=cfg.value_coef, loss_critic_type=cfg.value_loss,
+                       clip_value=cfg.clip if cfg.clip_value else None, normalize_advantage=False)
     loss.set_keys(**KEYS)
     # vmap over the critic has no batching rule for CPU attention kernels and falls back to a slow loop.
     gae = GAE(gamma=cfg.gamma, lmbda=cfg.lmbda, value_network=critic, average_gae=False, deactivate_vmap=True)
@@ -247,6 +270,8 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
         save_state()
     env.world.num_controlled = controlled_at(cfg, state["step"] / max(cfg.total_steps, 1))
     collector = make_collector(dataset, env, actor, train_env_cfg, cfg)
+    score_cfg = faithful_config(env_cfg)
+    train_ids = split_indices(dataset, "train")[:16]  # the paper's train scenes (augmented copies come after)
     csv_path = out / "progress.csv"
     new_csv = not csv_path.exists() or not resume
     csv_file = open(csv_path, "w" if new_csv else "a", newline="")
@@ -275,8 +300,9 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
     t_start = time.perf_counter() - state["wall_s"]
     try:
         # --total-steps 0 after a distillation: the distilled actor is the result, no PPO.
+        pending, pending_n, t_iter = [], 0, time.perf_counter()
+        rollout = {"reward": 0.0, "occlusions": 0.0, "crossings": 0.0, "agent_steps": 0.0}
         for data in (collector if state["step"] < cfg.total_steps else ()):
-            t_iter = time.perf_counter()
             if data.batch_dims > 2:  # several workers: [workers, envs, time] -> [envs, time]
                 data = data.reshape(-1, data.shape[-1])
             frac = state["step"] / cfg.total_steps
@@ -287,13 +313,30 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                 gae(data)
             if cfg.counterfactual_horizon:  # each label's own, exact gain replaces GAE's estimate
                 data.set(("agents", "advantage"), data["next", "agents", "info", "counterfactual"] * cfg.reward_scale)
-            samples = TensorDict({"agents": data["agents"][mask]}, batch_size=[int(mask.sum())])
+            pending.append(TensorDict({"agents": data["agents"][mask]}, batch_size=[int(mask.sum())]))
+            pending_n += int(mask.sum())
+            info = data["next", "agents", "info"]
+            valid = mask.unsqueeze(-1).float()
+            rollout["reward"] += float((data["next", "agents", "reward"] * valid).sum())
+            rollout["occlusions"] += float((info["occlusions"] * valid).sum())
+            rollout["crossings"] += float((info["crossings"] * valid).sum())
+            rollout["agent_steps"] += float(valid.sum())
+            if pending_n < cfg.buffer_size and state["step"] + pending_n < cfg.total_steps and not interrupted:
+                continue  # ML-Agents' buffer: keep collecting with the same policy before updating
+            samples = torch.cat(pending) if len(pending) > 1 else pending[0]
+            pending, pending_n = [], 0
             adv = samples["agents", "advantage"]
             samples.set(("agents", "advantage"), (adv - adv.mean()) / (adv.std() + 1e-8))
             n = samples.shape[0]
-            lr = cfg.lr * (1 - frac) if cfg.lr_decay else cfg.lr
+            sched = schedules(cfg, frac)
+            lr = sched["lr"]
             for g in optim.param_groups:
-                g["lr"] = max(lr, 1e-6)
+                g["lr"] = lr
+            loss.clip_epsilon.fill_(sched["clip"])
+            if cfg.clip_value:
+                loss.clip_value.fill_(sched["clip"])
+            loss.entropy_coeff.fill_(sched["entropy"] * entropy_per_component)
+            ev = explained_variance(samples["agents", "state_value"], samples["agents", "value_target"])
             stats = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0}
             updates = 0
             for _ in range(cfg.epochs):
@@ -304,7 +347,8 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                     total = lv["loss_objective"] + lv["loss_critic"] + lv["loss_entropy"]
                     optim.zero_grad()
                     total.backward()
-                    torch.nn.utils.clip_grad_norm_(loss.parameters(), cfg.max_grad_norm)
+                    if cfg.max_grad_norm:
+                        torch.nn.utils.clip_grad_norm_(loss.parameters(), cfg.max_grad_norm)
                     optim.step()
                     for k in stats:
                         stats[k] += float(lv[k].detach())
@@ -314,21 +358,26 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
             state["iteration"] += 1
             state["wall_s"] = time.perf_counter() - t_start
             env.world.num_controlled = controlled_at(cfg, state["step"] / cfg.total_steps)
-            info = data["next", "agents", "info"]
-            valid = mask.unsqueeze(-1).float()
             steps_per_decision = env.config.physics_steps_per_decision
+            agent_steps = max(rollout["agent_steps"], 1.0)
             row = {
                 "step": state["step"], "iteration": state["iteration"], "wall_s": round(state["wall_s"], 1),
                 "steps_per_s": round(n / max(time.perf_counter() - t_iter, 1e-9) if state["iteration"] == 1 else state["step"] / max(state["wall_s"], 1e-9), 1),
-                "train/reward": float((data["next", "agents", "reward"] * valid).sum() / valid.sum()),
-                "train/occlusions": float((info["occlusions"] * valid).sum() / valid.sum() / steps_per_decision),
-                "train/crossings": float((info["crossings"] * valid).sum() / valid.sum() / steps_per_decision),
+                "train/reward": rollout["reward"] / agent_steps,
+                "train/occlusions": rollout["occlusions"] / agent_steps / steps_per_decision,
+                "train/crossings": rollout["crossings"] / agent_steps / steps_per_decision,
                 "train/controlled": env.world.num_controlled,
-                "train/lr": lr, **{f"train/{k}": v / max(updates, 1) for k, v in stats.items()},
+                "train/lr": lr, "train/clip": sched["clip"], "train/entropy_coef": sched["entropy"],
+                "train/log_std": float(actor_net(actor).log_std.detach().mean()), "train/explained_variance": ev,
+                **{f"train/{k}": v / max(updates, 1) for k, v in stats.items()},
             }
+            rollout = {k: 0.0 for k in rollout}
             if state["iteration"] % cfg.eval_every == 0 or state["step"] >= cfg.total_steps or interrupted:
-                val = validation_score(dataset, actor, replace(env_cfg, yaw_range=(0.0, 0.0), pitch_range=(45.0, 45.0)), val_ids)
+                t_eval = time.perf_counter()
+                val = validation_score(dataset, actor, score_cfg, val_ids)
                 row.update({f"val/{k}": v for k, v in val.items()})
+                row["train_scenes/reward"] = validation_score(dataset, actor, score_cfg, train_ids)["reward"]
+                row["eval_s"] = round(time.perf_counter() - t_eval, 1)
                 if val["objective"] < state["best"]:
                     state["best"] = val["objective"]
                     atomic_save(policy_state(actor, dims, cfg.model, dataset.name, {
@@ -337,7 +386,9 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                         "train": {"step": state["step"], "iteration": state["iteration"], "seed": cfg.seed,
                                   "wall_s": state["wall_s"], "val": val}}), out / BEST_FILE)
             if writer is None:
-                writer = csv.DictWriter(csv_file, fieldnames=list(row.keys()) + [f"val/{k}" for k in ("OCC", "INT", "DIST_m", "objective") if f"val/{k}" not in row], extrasaction="ignore")
+                extra = [f"val/{k}" for k in ("OCC", "INT", "DIST_m", "objective", "reward")] + ["train_scenes/reward", "eval_s"]
+                writer = csv.DictWriter(csv_file, fieldnames=list(row.keys()) + [k for k in extra if k not in row],
+                                        extrasaction="ignore")
                 if new_csv:
                     writer.writeheader()
             writer.writerow(row)
@@ -354,6 +405,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                                     + (f"val {row['val/objective']:.3f} " if "val/objective" in row else "")
                                     + f"eta {eta / 60:.0f}m")
             save_state()
+            t_iter = time.perf_counter()
             if interrupted:
                 log(f"interrupted: checkpoint saved at step {state['step']:,} in {ckpt_path}")
                 break

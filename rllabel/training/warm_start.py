@@ -96,7 +96,7 @@ def warm_start(dataset, actor, critic, env_cfg, gamma: float, updates: int, batc
     for u in range(updates):
         idx = torch.randint(0, n, (min(batch, n),), generator=gen)
         loc, _ = actor_net(demos["own"][idx], demos["neighbours"][idx], demos["neighbour_mask"][idx])
-        bc = ((torch.tanh(loc) - target[idx]) ** 2).mean()
+        bc = ((actor_net.mean_action(loc) - target[idx]) ** 2).mean()
         future = (demos["own_future"][idx], demos["neighbour_future"][idx]) if "own_future" in demos else ()
         v = critic_net(demos["own"][idx], demos["neighbours"][idx], demos["neighbour_mask"][idx], *future)
         vl = (((v - ret[idx]) / ret_scale) ** 2).mean()

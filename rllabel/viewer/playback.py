@@ -190,7 +190,7 @@ def run_live(dataset, scene: int | None = None, methods: str = "no,force") -> Pl
     cfg = config_for(dataset)
     tracks, base = {}, None
     for name, kind, ckpt in spec:
-        policy = make_policy(kind, cfg, dataset.name, ckpt)
+        policy = make_policy(kind, cfg, dataset.name, ckpt, dataset.scenes)
         world = make_world([dataset.scenes[scene]], dataset.kind, replace(cfg, **getattr(policy, "env_overrides", {})))
         rec = record(world, policy)
         t = int(rec.steps[0])

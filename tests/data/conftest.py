@@ -8,17 +8,14 @@ from pathlib import Path
 
 import pytest
 
-from rllabel.data.paths import data_root
+from tests.conftest import require_real_data
 from sportvu_fixture import sportvu_log
 
 
 @pytest.fixture(scope="session")
 def root() -> Path:
     """The public data folder; tests that need real files are skipped only when there is none."""
-    r = data_root()
-    if r is None:
-        pytest.skip("no data folder (set RLLABEL_DATA or provide ../shared/data)")
-    return r
+    return require_real_data()
 
 
 @pytest.fixture(scope="session")

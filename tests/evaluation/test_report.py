@@ -18,7 +18,7 @@ from rllabel.data.stats import scene_stats  # noqa: E402
 from rllabel.evaluation.harness import evaluate, parse_methods  # noqa: E402
 from rllabel.evaluation.report import ReportOptions, build_report  # noqa: E402
 from rllabel.geometry.metrics import METRICS  # noqa: E402
-from tests.conftest import CHROMIUM, CHROMIUM_ARGS, line_scene  # noqa: E402
+from tests.conftest import CHROMIUM, CHROMIUM_ARGS, line_scene, require_chromium  # noqa: E402
 
 TINY = ReportOptions(strip_frames=2, gif_frames=3, seg_frames=2, seg_scenes=1, progress=False)
 
@@ -68,8 +68,7 @@ def test_report_files_and_notes(built):
 
 @pytest.mark.slow
 def test_report_in_headless_chromium(built):
-    if not Path(CHROMIUM).is_file():
-        pytest.fail(f"{CHROMIUM} is missing: install it with 'apt-get install -y chromium' (.ci/run does this)")
+    require_chromium()
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:

@@ -17,11 +17,12 @@ import torch
 from rllabel.baselines.force import TUNED, ForceBaseline
 from rllabel.baselines.force_published import ForcePublished
 from rllabel.baselines.no_management import NoManagement
-from rllabel.data import data_root, load_dataset
+from rllabel.data import load_dataset
 from rllabel.envs import config_for, split_indices
 from rllabel.evaluation.quick import run_quick
 from rllabel.evaluation.rollout import make_world
 from rllabel.models.policy import load_policy
+from tests.conftest import require_real_data
 
 POLICIES = Path(__file__).resolve().parents[2] / "policies"
 
@@ -37,8 +38,7 @@ def test_shipped_policy_loads_with_weights_only(name):
 
 
 def test_shipped_nba_policy_on_the_test_scenes():
-    if data_root() is None:
-        pytest.skip("the public NBA data is not present")
+    require_real_data("nba")
     ds = load_dataset("nba")
     cfg = config_for(ds)
     ids = split_indices(ds, "test")

@@ -30,7 +30,7 @@ def crowd(frames=76, n_scenes=6):
 
 
 def _tiny(**kw):
-    base = dict(total_steps=2 * 4 * 15 * 4, num_envs=4, horizon=15, minibatch=128, eval_every=1, model=TINY,
+    base = dict(total_steps=2 * 4 * 15 * 4, num_envs=4, horizon=15, buffer_size=0, minibatch=128, eval_every=1, model=TINY,
                 curriculum=((0.0, 4),), threads=1)
     base.update(kw)
     return train_config("nba", **base)

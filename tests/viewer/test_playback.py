@@ -17,7 +17,7 @@ from rllabel.geometry.camera import Camera
 from rllabel.geometry.metrics import frame_events, scene_metrics
 from rllabel.models.policy import ModelConfig, make_actor, policy_state
 from rllabel.viewer import from_eval_dir, run_live
-from tests.conftest import enter_leave_scene, line_scene
+from tests.conftest import enter_leave_scene, line_scene, require_real_data
 
 
 def _dataset() -> Dataset:
@@ -51,10 +51,9 @@ def test_recorded_rollouts_play_with_the_harness_metrics(evaluated):
 
 
 def test_frame_events_match_the_metrics_on_real_data():
-    from rllabel.data import data_root, load_dataset
+    from rllabel.data import load_dataset
 
-    if data_root() is None:
-        pytest.fail("the public NBA data is missing from ../shared/data (CI has it)")
+    require_real_data("nba")
     ds = load_dataset("nba")
     pb = run_live(ds, 0, "no")
     tr = pb.methods["no"]

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.conftest import CHROMIUM, CHROMIUM_ARGS, free_port
+from tests.conftest import CHROMIUM, CHROMIUM_ARGS, free_port, require_chromium, require_real_data
 
 ROOT = Path(__file__).resolve().parents[2]
 FRAME = re.compile(r"frame (\d+) / (\d+)")
@@ -46,12 +46,8 @@ def _port_is_free(port: int) -> bool:
 
 @pytest.fixture(scope="module")
 def server():
-    from rllabel.data import data_root
-
-    if data_root() is None:
-        pytest.fail("the public NBA data is missing from ../shared/data (CI has it)")
-    if not Path(CHROMIUM).is_file():
-        pytest.fail(f"{CHROMIUM} is missing: install it with 'apt-get install -y chromium' (.ci/run does this)")
+    require_real_data("nba")
+    require_chromium()
     port = free_port()
     cmd = [sys.executable, "-m", "rllabel.cli", "view", "--dataset", "nba", "--scene", "0", "--port", str(port),
            "--methods", f"no,force,rl={ROOT / 'policies' / 'nba.pt'}"]
