@@ -72,8 +72,12 @@ def _int_list(text: str, flag: str) -> list[int]:
 
 def cmd_export(args) -> None:
     """Write the deterministic actor as one ONNX file and check it against torch (exit 2 if it differs)."""
+    from pathlib import Path
+
     from rllabel.export import export_onnx
 
+    if Path(args.out).is_dir():
+        raise RLLabelError(f"--out {args.out} is a folder; give the ONNX file's path (e.g. {Path(args.out) / 'policy.onnx'})")
     result = export_onnx(args.checkpoint, args.out, dataset=args.dataset, log=print)
     print(f"wrote {result['path']} ({result['bytes'] / 1024:.0f} KiB; inputs own [N, {result['dims'][0]}], "
           f"neighbours [N, K, {result['dims'][1]}], neighbour_mask [N, K]; output action [N, 2])")
@@ -83,6 +87,8 @@ def cmd_eval(args) -> None:
     from rllabel.evaluation.harness import evaluate, parse_methods
 
     methods = parse_methods(args.methods)
+    if args.out:
+        check_out_dir(args.out)
     ds = _load(args.dataset)
     result = evaluate(ds, args.split, methods, args.out, seed=args.seed, log=lambda s: print(s, file=sys.stderr),
                       yaw=args.yaw)
@@ -96,12 +102,31 @@ def cmd_eval(args) -> None:
 def cmd_train(args) -> None:
     from dataclasses import replace
 
+    args.dataset_given = args.dataset is not None
+    args.dataset = args.dataset or "nba"
+
     from rllabel.training.config import train_config
     from rllabel.training.ppo import train
 
     if args.resume and args.out and args.out != args.resume:
         raise RLLabelError("--resume DIR continues in DIR; do not give a different --out")
     out = args.resume or args.out or f"runs/{args.dataset}-seed{args.seed}"
+    check_out_dir(out, "--resume" if args.resume else "--out")
+    from pathlib import Path
+
+    if not args.resume and any((Path(out) / f).exists() for f in ("checkpoint.pt", "best.pt", "progress.csv")):
+        if not args.force:
+            raise RLLabelError(f"{out} already holds a training run: continue it with --resume {out}, or give "
+                               "--force to start over (its files are replaced)")
+    if args.resume and (Path(out) / "config.json").is_file():
+        import json
+
+        recorded = json.loads((Path(out) / "config.json").read_text()).get("dataset")
+        if recorded and args.dataset_given and args.dataset != recorded:
+            raise RLLabelError(f"{out} was trained on {recorded!r}; resume it without --dataset (or with "
+                               f"--dataset {recorded})")
+        if recorded:
+            args.dataset = recorded
     ds = _load(args.dataset)
     overrides = {k: v for k, v in {
         "total_steps": args.total_steps, "num_envs": args.num_envs, "horizon": args.horizon,
@@ -153,6 +178,8 @@ def cmd_demo(args) -> None:
     for name in names:
         ds = _load(name)
         methods = "no,force-published,force"
+        if not ds.synthetic and (data_root() / "authors_models").is_dir():  # the authors' trained policy
+            methods += ",authors"
         shipped = root / "policies" / f"{'stu' if ds.kind == 'campus' else 'nba'}.pt"
         if shipped.is_file():
             methods += f",rl={shipped}"
@@ -192,6 +219,7 @@ def cmd_view(args) -> None:
     from rllabel.data import data_root
     from rllabel.viewer import from_eval_dir, run_live, serve
 
+    check_bind(args.host, args.port)
     if args.source:
         playback = from_eval_dir(args.source, args.scene, args.methods)
         if args.dataset and playback.dataset and args.dataset != playback.dataset:
@@ -229,6 +257,38 @@ def cmd_view(args) -> None:
     finally:
         viewer.stop()
         print("rllabel view: stopped", file=sys.stderr, flush=True)
+
+
+def check_bind(host: str, port: int) -> None:
+    """Refuse a port or host that cannot be served, before anything is loaded (a bad one used to hang)."""
+    import ipaddress
+    import socket
+
+    if not 1 <= int(port) <= 65535:
+        raise RLLabelError(f"--port {port} is not a TCP port (1-65535)")
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except (socket.gaierror, UnicodeError, ValueError) as err:
+        raise RLLabelError(f"--host {host!r} is not an address of this machine ({err})") from None
+    addr = infos[0][4][0]
+    try:
+        with socket.socket(infos[0][0], socket.SOCK_STREAM) as probe:
+            probe.bind((addr, 0))
+    except OSError as err:
+        raise RLLabelError(f"--host {host!r} cannot be bound here ({err.strerror or err})") from None
+    ip = ipaddress.ip_address(addr.split("%")[0])
+    if not ip.is_loopback:
+        print(f"rllabel: warning: --host {host} makes the viewer reachable from the network, not just this machine",
+              file=sys.stderr)
+
+
+def check_out_dir(path: str, flag: str = "--out") -> None:
+    """An output folder must be a folder (or not exist yet)."""
+    from pathlib import Path
+
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise RLLabelError(f"{flag} {path} is a file, not a folder")
 
 
 def cmd_heatmap(args) -> None:
@@ -269,7 +329,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.set_defaults(func=cmd_eval)
 
     tr = sub.add_parser("train", help="train the RL-Label agent with PPO")
-    tr.add_argument("--dataset", default="nba", help="nba, stu, synthetic-court, synthetic-campus or a PATH")
+    tr.add_argument("--dataset", default=None, help="nba (default), stu, synthetic-court, synthetic-campus or a PATH")
+    tr.add_argument("--force", action="store_true", help="start over in an --out folder that holds a run")
     tr.add_argument("--total-steps", type=int, default=None, help="agent-decisions to train for")
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--out", default=None, help="run folder (default runs/<dataset>-seed<S>)")

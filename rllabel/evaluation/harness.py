@@ -113,7 +113,7 @@ def make_policy(kind: str, config, dataset_name: str, checkpoint: str | None = N
     if kind == "rl":
         from rllabel.models.policy import load_policy
 
-        return load_policy(checkpoint, config)
+        return load_policy(checkpoint, config, dataset=dataset_name)
     raise RLLabelError(f"unknown method {kind!r}")
 
 

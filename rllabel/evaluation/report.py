@@ -200,7 +200,8 @@ def _read_run(folder: Path, notes: list) -> dict | None:
         return None
     name = path.parent.name if path.name == "progress.csv" else path.stem
     return {"name": name, "path": str(path), "step": col("step"), "iteration": col("iteration"),
-            "reward": col("train/reward"), "val": {k: col(f"val/{k}") for k in ("OCC", "INT", "DIST_m", "objective")}}
+            "reward": col("train/reward"), "deterministic_reward": col("train_scenes/reward"),
+            "val": {k: col(f"val/{k}") for k in ("OCC", "INT", "DIST_m", "objective")}}
 
 
 # --------------------------------------------------------------------------------------------- figures
@@ -247,6 +248,11 @@ def plot_training(runs: list[dict], path: Path) -> None:
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.4), dpi=80)
     for run in runs:
         axes[0].plot(run["step"], run["reward"], label=run["name"], lw=1.2)
+        det = run.get("deterministic_reward")
+        if det is not None and np.isfinite(det).any():  # the deterministic policy, every label controlled
+            ok = np.isfinite(det)
+            axes[0].plot(run["step"][ok], det[ok], marker="o", ms=3, lw=1, ls="--",
+                         label=f"{run['name']} deterministic (train scenes)")
         for ax, keys in ((axes[1], ("OCC", "INT")), (axes[2], ("DIST_m",))):
             for k in keys:
                 v = run["val"][k]

@@ -170,16 +170,29 @@ def policy_state(actor, dims, model_cfg: ModelConfig, dataset: str, extra: dict 
 
 def load_checkpoint(path) -> dict:
     """Load a checkpoint safely (``weights_only=True``) with clear errors for missing or corrupt files."""
-    p = Path(path)
-    if not p.is_file():
-        raise RLLabelError(f"checkpoint {path} does not exist")
-    try:
-        state = torch.load(p, map_location="cpu", weights_only=True)
-    except Exception as err:  # truncated zip, wrong format, pickled objects that are not plain data
-        raise RLLabelError(f"checkpoint {path} cannot be read ({type(err).__name__}: {str(err).splitlines()[0][:120]})") from None
+    state = read_torch_file(path, "checkpoint")
     if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
         raise RLLabelError(f"{path} is not an rllabel policy checkpoint (format {CHECKPOINT_FORMAT!r} expected)")
+    for key in ("actor", "critic"):
+        bad = [k for k, v in (state.get(key) or {}).items() if torch.is_tensor(v) and v.is_floating_point()
+               and not torch.isfinite(v).all()]
+        if bad:
+            raise RLLabelError(f"checkpoint {path} holds non-finite {key} weights ({bad[0]}); it cannot act")
     return state
+
+
+def read_torch_file(path, what: str = "checkpoint"):
+    """``torch.load(..., weights_only=True)`` with one clear error for a missing, empty or corrupt file."""
+    p = Path(path)
+    if not p.is_file():
+        raise RLLabelError(f"{what} {path} does not exist")
+    if p.stat().st_size == 0:
+        raise RLLabelError(f"{what} {path} is empty")
+    try:
+        return torch.load(p, map_location="cpu", weights_only=True)
+    except Exception as err:  # truncated zip, wrong format, pickled objects that are not plain data
+        msg = str(err).splitlines()[0][:120] if str(err) else ""
+        raise RLLabelError(f"{what} {path} cannot be read ({type(err).__name__}: {msg})") from None
 
 
 def actor_from_state(state: dict, path="checkpoint"):
@@ -231,8 +244,16 @@ class LearnedPolicy:
         return env_actions(td.get(ACTION).numpy().astype(float), self.action_clip)
 
 
-def load_policy(path, env_config=None, name: str = "rl") -> LearnedPolicy:
+PROFILES = {"nba": "court", "synthetic-court": "court", "stu": "campus", "synthetic-campus": "campus"}
+"""The data sets whose task profile is known by name (a policy trained on one profile is refused on the other)."""
+
+
+def load_policy(path, env_config=None, name: str = "rl", dataset: str | None = None) -> LearnedPolicy:
     state = load_checkpoint(path)
+    trained = str(state.get("dataset", ""))
+    if dataset in PROFILES and trained in PROFILES and PROFILES[dataset] != PROFILES[trained]:
+        raise RLLabelError(f"checkpoint {path} was trained on {trained} ({PROFILES[trained]} settings); it cannot "
+                           f"run on {dataset} ({PROFILES[dataset]} settings)")
     actor, dims, model_cfg = actor_from_state(state, path)
     residual = state.get("residual_force") or None
     if env_config is not None:

@@ -227,7 +227,11 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
     elif resume:
         if not ckpt_path.is_file():
             raise RLLabelError(f"nothing to resume in {out}: {STATE_FILE} not found")
-        saved = torch.load(ckpt_path, map_location="cpu", weights_only=True)
+        from rllabel.models.policy import read_torch_file
+
+        saved = read_torch_file(ckpt_path, "training checkpoint")
+        if not isinstance(saved, dict) or saved.get("format") != "rllabel-train-1":
+            raise RLLabelError(f"{ckpt_path} is not an rllabel training checkpoint; start a new --out")
         if (saved.get("dims") != list(dims) or saved.get("model") != asdict(cfg.model)
                 or tuple(saved.get("critic_lookahead", ())) != tuple(env_cfg.critic_lookahead)):
             raise RLLabelError(f"{ckpt_path} was trained with a different model or observation; start a new --out")
@@ -302,7 +306,13 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
         # --total-steps 0 after a distillation: the distilled actor is the result, no PPO.
         pending, pending_n, t_iter = [], 0, time.perf_counter()
         rollout = {"reward": 0.0, "occlusions": 0.0, "crossings": 0.0, "agent_steps": 0.0}
+        # Where an update's wall time goes: collection (simulation and the actor's sampling), GAE (the
+        # critic over the batch), PPO minibatch updates, and the deterministic evaluations.
+        timing = {"collect_s": 0.0, "gae_s": 0.0, "update_s": 0.0}
+        t_mark = time.perf_counter()
         for data in (collector if state["step"] < cfg.total_steps else ()):
+            timing["collect_s"] += time.perf_counter() - t_mark
+            t_gae = time.perf_counter()
             if data.batch_dims > 2:  # several workers: [workers, envs, time] -> [envs, time]
                 data = data.reshape(-1, data.shape[-1])
             frac = state["step"] / cfg.total_steps
@@ -314,6 +324,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
             if cfg.counterfactual_horizon:  # each label's own, exact gain replaces GAE's estimate
                 data.set(("agents", "advantage"), data["next", "agents", "info", "counterfactual"] * cfg.reward_scale)
             pending.append(TensorDict({"agents": data["agents"][mask]}, batch_size=[int(mask.sum())]))
+            timing["gae_s"] += time.perf_counter() - t_gae
             pending_n += int(mask.sum())
             info = data["next", "agents", "info"]
             valid = mask.unsqueeze(-1).float()
@@ -322,7 +333,9 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
             rollout["crossings"] += float((info["crossings"] * valid).sum())
             rollout["agent_steps"] += float(valid.sum())
             if pending_n < cfg.buffer_size and state["step"] + pending_n < cfg.total_steps and not interrupted:
+                t_mark = time.perf_counter()
                 continue  # ML-Agents' buffer: keep collecting with the same policy before updating
+            t_update = time.perf_counter()
             samples = torch.cat(pending) if len(pending) > 1 else pending[0]
             pending, pending_n = [], 0
             adv = samples["agents", "advantage"]
@@ -354,6 +367,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                         stats[k] += float(lv[k].detach())
                     updates += 1
             collector.update_policy_weights_()
+            timing["update_s"] += time.perf_counter() - t_update
             state["step"] += n
             state["iteration"] += 1
             state["wall_s"] = time.perf_counter() - t_start
@@ -370,8 +384,10 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                 "train/lr": lr, "train/clip": sched["clip"], "train/entropy_coef": sched["entropy"],
                 "train/log_std": float(actor_net(actor).log_std.detach().mean()), "train/explained_variance": ev,
                 **{f"train/{k}": v / max(updates, 1) for k, v in stats.items()},
+                **{f"time/{k}": round(v, 2) for k, v in timing.items()},
             }
             rollout = {k: 0.0 for k in rollout}
+            timing = {k: 0.0 for k in timing}
             if state["iteration"] % cfg.eval_every == 0 or state["step"] >= cfg.total_steps or interrupted:
                 t_eval = time.perf_counter()
                 val = validation_score(dataset, actor, score_cfg, val_ids)
@@ -405,7 +421,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                                     + (f"val {row['val/objective']:.3f} " if "val/objective" in row else "")
                                     + f"eta {eta / 60:.0f}m")
             save_state()
-            t_iter = time.perf_counter()
+            t_iter = t_mark = time.perf_counter()
             if interrupted:
                 log(f"interrupted: checkpoint saved at step {state['step']:,} in {ckpt_path}")
                 break
