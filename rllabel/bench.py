@@ -78,7 +78,7 @@ def format_env(result: dict) -> str:
 # --- bench policy ---------------------------------------------------------------------------------------------
 POLICY_SWEEP = (10, 20, 50, 100, 200)
 ONNX_REFERENCE_LABELS = 20
-"""``bench policy`` always measures onnxruntime at this many labels (its last line, CONTRACTS.md)."""
+"""``bench policy`` always measures onnxruntime at this many labels (its last line, which scripts parse)."""
 
 
 class _TimedPolicy:

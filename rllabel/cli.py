@@ -1,7 +1,7 @@
 """The ``rllabel`` command line: one subcommand per user task.
 
 Every failure a user can cause surfaces as :class:`~rllabel.errors.RLLabelError`; ``main`` prints it as
-one line on stderr and exits with status 2, never a traceback (CONTRACTS.md).
+one line on stderr and exits with status 2, never a traceback.
 """
 
 from __future__ import annotations

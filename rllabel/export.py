@@ -38,7 +38,7 @@ from rllabel.errors import RLLabelError
 from rllabel.runtime.policy import INPUT_NAMES, ONNX_FORMAT, OUTPUT_NAME  # one definition for both sides
 
 PARITY_TOL = 1e-5
-"""Largest accepted |ONNX - torch| over the parity inputs (the issue's bound)."""
+"""Largest accepted |ONNX - torch| over the parity inputs (the deployment requirement)."""
 OPSET = 17
 PARITY_SIZES = ((1, 15), (2, 15), (7, 15), (20, 15), (3, 4), (50, 30), (64, 1))
 """(N labels, K neighbour slots) tried by the parity check: N = 1 and K != 15 exercise the dynamic axes."""

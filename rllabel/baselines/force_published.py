@@ -1,4 +1,4 @@
-"""The Force baseline exactly as the RL-Label authors published it (REFERENCE.md).
+"""The Force baseline exactly as the RL-Label authors published it.
 
 What their Unity script does, every physics frame (0.02 s), for each label:
 

@@ -1,6 +1,6 @@
 """More training scenes from the same recordings: the mirror image and the recording played backwards.
 
-Why: a data set has only 16 train scenes (CONTRACTS.md), and the learned policies peak early and then
+Why: a data set has only 16 train scenes, and the learned policies peak early and then
 drift, which looks like overfitting. Both transformations keep what a label sees physically plausible.
 The viewer's camera sits on the court's (or campus') centre line (x = 0) looking along +y, so mirroring x
 gives the view a viewer on the mirrored court would have; and people moving backwards still move like

@@ -4,8 +4,8 @@
 scenes (376 frames at 25 Hz) with train / val / test splits:
 
 * ``nba``: the paper's 26 scenes (``nba/rl_label_processed/nba_full_split.csv`` under :func:`data_root`), splits
-  from CONTRACTS.md (test = the authors' test scenes).
-* ``stu``: the 26 rebuilt STU scenes (see :mod:`rllabel.data.scenes`), splits from CONTRACTS.md.
+  test = the authors' test scenes, validation and train fixed in this module.
+* ``stu``: the 26 rebuilt STU scenes (see :mod:`rllabel.data.scenes`), test = the authors' STU test scene numbers.
 * ``synthetic-court`` / ``synthetic-campus``: the built-in scenes of :mod:`rllabel.data.synthetic`.
 * PATH: any file or folder in a format rllabel reads, detected from its name and content (see
   :func:`load_path`), cut into 15 s scenes, with a deterministic ~60/15/25 split.
@@ -37,7 +37,7 @@ NBA_TEST = (0, 13, 15, 16, 21, 22)
 NBA_VAL = (5, 10, 18, 24)
 """rllabel's fixed NBA validation scenes: 4 of the 20 non-test scenes, spread over both line-ups."""
 STU_TEST = (4, 8, 10, 12, 16, 25)
-"""The authors' STU test scene numbers, applied to rllabel's chronological numbering (CONTRACTS.md)."""
+"""The authors' STU test scene numbers, applied to rllabel's chronological numbering."""
 STU_VAL = (1, 7, 14, 20)
 """rllabel's fixed STU validation scenes: 4 of the 20 non-test scenes, from both recordings."""
 

@@ -1,6 +1,6 @@
 """Configuration of the label-placement environment.
 
-Defaults are the authors' public implementation (REFERENCE.md), which produced the paper's tables; the
+Defaults are the authors' public implementation, which produced the paper's tables; the
 paper's text differs in a few places and is available as the named preset ``paper-text``. Every timing,
 reward and observation setting is a field here so that ablations change a value, not code.
 """

@@ -1,6 +1,6 @@
 """``rllabel eval``: run placement methods on a data set's scenes and write the paper's Table 2 and more.
 
-Output folder layout (CONTRACTS.md): ``metrics.json``, ``per_scene.csv``, ``table.md`` and
+Output folder layout: ``metrics.json``, ``per_scene.csv``, ``table.md`` and
 ``rollouts/<method>/<scene>.npz``. Everything is deterministic: methods are deterministic, the viewpoint is
 the authors' fixed camera unless the config says otherwise, and seeds are fixed.
 """
@@ -31,7 +31,7 @@ PAPER_TABLE2 = {
 }
 """The paper's Table 2 (OCC, INT, DIST m): 'force' is its plane Hedgehog Force baseline."""
 CALIBRATION_NBA = {"no": (0.255, 0.0, 0.0), "force-published": (0.048, 0.156, 11.4)}
-"""The authors' geometry and Force baseline re-run on the NBA test scenes (REFERENCE.md)."""
+"""The authors' geometry and Force baseline re-run on the NBA test scenes."""
 LOOKAHEAD_METHODS = {
     "lookahead": {},
     "lookahead-oracle": {"prediction": "recorded"},

@@ -1,7 +1,7 @@
 """Fast in-loop metrics: OCC, INT and DIST of a whole batch, accumulated while the policy runs.
 
 Used where thousands of episodes must be scored cheaply (tuning the force weights, validating checkpoints
-during training). The numbers are the primary definitions of CONTRACTS.md (same rays, same samples) as
+during training). The numbers are the primary definitions (same rays, same samples) as
 the full harness computes them; the full harness adds the other readings and extra metrics.
 """
 

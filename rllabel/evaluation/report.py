@@ -1,7 +1,7 @@
 """``rllabel report``: evaluation folders (and training logs) -> one self-contained HTML page and a Markdown copy.
 
-Input: one ``rllabel eval --out DIR`` folder per data set (``metrics.json``, ``per_scene.csv``, ``rollouts/``;
-CONTRACTS.md) and optionally training run folders holding ``progress.csv``. Output, all in ``REPORT_DIR``:
+Input: one ``rllabel eval --out DIR`` folder per data set (``metrics.json``, ``per_scene.csv``, ``rollouts/``)
+and optionally training run folders holding ``progress.csv``. Output, all in ``REPORT_DIR``:
 ``index.html``, ``report.md``, ``report.json`` (the numbers measured while building the report) and ``img/``
 (every picture, referenced by relative paths, so the folder can be moved or zipped as it is).
 
@@ -39,7 +39,7 @@ METRIC_LABELS = {
 PAPER_NAMES = {"no": "No management", "force": "Force (plane Hedgehog)", "rl": "RL-Label"}
 """Rows of the paper's Table 2 (keys of harness.PAPER_TABLE2)."""
 PAPER_RATIOS = {"nba": (0.8, 0.5, 0.65), "stu": (0.86, 0.33, 0.23)}
-"""The paper's RL / Force ratios on OCC, INT, DIST (REFERENCE.md)."""
+"""The paper's RL / Force ratios on OCC, INT, DIST."""
 
 
 @dataclass
@@ -532,7 +532,7 @@ def _section_table2(page: Page, evals: list[EvalInput]) -> None:
     page.h(2, "Table 2: OCC, INT and DIST beside the paper", "table2")
     page.p("OCC: distinct objects and labels a label occludes per physics step (own object not counted); INT: other "
            "leader lines its leader line crosses per step; DIST: extra path of a label over its object per scene (m). "
-           "Definitions: CONTRACTS.md. The paper's Force is the published plane Hedgehog force model, which rllabel "
+           "The paper's Force is the published plane Hedgehog force model, which rllabel "
            "re-implements as 'force-published'; 'force' is rllabel's stronger tuned baseline.")
     cols = ("OCC", "INT", "DIST_m")
     head = ["method"] + [f"{ev.key} {c}" for ev in evals for c in ("OCC", "INT", "DIST (m)")]
@@ -557,7 +557,7 @@ def _section_table2(page: Page, evals: list[EvalInput]) -> None:
                 row += [f"{v:.3f}" for v in vals] if ev.key == "nba" else ["–"] * 3
             rows.append(row)
     page.table(head, rows)
-    # Ratios to the published force model, the comparison REFERENCE.md recommends.
+    # Ratios to the published force model, the comparison that is fair to the paper's unpublished aggregation.
     rrows = []
     for ev in evals:
         fp = ev.metrics["methods"].get("force-published")
@@ -580,7 +580,7 @@ def _section_metrics(page: Page, evals: list[EvalInput]) -> None:
 
     page.h(2, "Every metric of the harness, with 95 % confidence intervals", "metrics")
     page.p("Each cell: the pooled value over the evaluated scenes, and below it the t-interval of the per-scene mean "
-           "(CONTRACTS.md). occluded_area: fraction of a panel hidden; jitter: screen acceleration of a label relative "
+           "(a t-interval over scenes). occluded_area: fraction of a panel hidden; jitter: screen acceleration of a label relative "
            "to its object; readable: fraction of label-frames in a still, unoccluded run of at least 0.5 s.")
     for ev in evals:
         rows = []

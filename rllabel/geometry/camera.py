@@ -1,6 +1,6 @@
 """Pinhole projection of the viewer's camera, batched over environments.
 
-Conventions (CONTRACTS.md): the camera looks along -z of its frame with y up, like MuJoCo's cameras;
+Conventions: the camera looks along -z of its frame with y up, like MuJoCo's cameras;
 screen coordinates are normalised to [0, 1] with u to the right and v upwards (pixel row = (1 - v) * H);
 depth is the distance along the viewing direction. Everything is plain numpy so that the environment,
 the evaluation, the viewer and the torch-free runtime share one implementation.

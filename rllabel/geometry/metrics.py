@@ -1,6 +1,6 @@
 """The paper's metrics and rllabel's extra ones, computed from a recorded rollout.
 
-Definitions (CONTRACTS.md): every physics step is a sample; only label-frames whose object is present count.
+Definitions: every physics step is a sample; only label-frames whose object is present count.
 
 * ``OCC``: distinct other labels and objects first hit by the label's 3 x 3 grid of rays (own object not
   counted), mean over label-frames; ``OCC_labels`` / ``OCC_objects`` count only labels / only objects;

@@ -2,7 +2,7 @@
 
 From a 3 x 3 grid of points on each label's panel, a ray leaves in the direction (point - camera): it is
 the line of sight through that point, continued behind the panel. The first label panel or object ray
-collider it hits is what the label hides there (CONTRACTS.md).
+collider it hits is what the label hides there.
 
 Panels face the camera: by default each one turns towards the camera's position (Unity's ``LookAt``, as
 in the authors' metric code: its normal points at the camera, its right edge stays horizontal); the

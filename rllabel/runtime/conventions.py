@@ -1,6 +1,6 @@
 """Coordinate conventions: MuJoCo's frame (the placer's) and the frames of Unity and WebXR apps.
 
-The placer works in the frame of the environment it was trained in (CONTRACTS.md): right-handed, z up,
+The placer works in the frame of the environment it was trained in: right-handed, z up,
 metres, objects on the ground plane z = 0; a camera is a position and a world-from-camera rotation whose
 columns are the camera's right, up and back axes (it looks along -back).
 

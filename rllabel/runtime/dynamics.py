@@ -1,6 +1,6 @@
 """The label dynamics of the MuJoCo environment, re-implemented in numpy for the runtime.
 
-What ``rllabel.scene.sim.LabelPhysics`` does with MuJoCo, per label and per axis (CONTRACTS.md):
+What ``rllabel.scene.sim.LabelPhysics`` does with MuJoCo, per label and per axis:
 
 * a decision's action changes the label's velocity relative to its object by ``a * move_unit``, through a
   motor force on the decision's first physics step only; the per-axis speed cap is folded into that force

@@ -1,6 +1,6 @@
 """Physical layout of a labelled scene: sizes, heights and label dynamics.
 
-Defaults are the authors' Unity implementation (REFERENCE.md), since that code produced the paper's
+Defaults are the authors' Unity implementation, since that code produced the paper's
 tables. One :class:`Layout` feeds the MJCF builder, the numpy geometry and the torch-free runtime, so
 the physics, the metrics and the deployed placer never disagree about where a panel is.
 """

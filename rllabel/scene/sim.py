@@ -6,7 +6,7 @@ labels' motor forces and the players' mocap positions given as open-loop control
 offsets come back in the rollout's state array, so metrics can be sampled at every physics step without
 a Python loop over steps or scenes.
 
-Label dynamics (CONTRACTS.md): a decision's action changes the label's velocity relative to its object by
+Label dynamics: a decision's action changes the label's velocity relative to its object by
 ``a * move_unit`` through a motor force on the decision's first physics step; joint damping gives the drag;
 the per-axis speed cap is folded into that force (drag only slows a label between impulses, so capping the
 velocity the impulse produces caps it at every step); the square is the joints' range, and after each

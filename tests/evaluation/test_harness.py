@@ -1,4 +1,4 @@
-"""``rllabel eval``: the files CONTRACTS.md promises, a turned head, and clear errors."""
+"""``rllabel eval``: the files it promises to write, a turned head, and clear errors."""
 
 from __future__ import annotations
 

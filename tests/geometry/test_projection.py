@@ -1,6 +1,6 @@
 """The numpy projection against MuJoCo's own render of the 'viewer' camera at 1920 x 1080.
 
-CONTRACTS.md: within 2 px. A label panel is a flat rectangle parallel to the image plane, so the centroid
+Tolerance: within 2 px. A label panel is a flat rectangle parallel to the image plane, so the centroid
 of its segmentation pixels is its projected centre and the projected corners bound its pixels; a player's
 box is a convex solid, so the projections of its 8 corners bound its silhouette.
 """

@@ -1,6 +1,6 @@
 """The vectorised numpy ray test (``first_hits``) against MuJoCo's own ray casting (``mj_ray``).
 
-CONTRACTS.md, "Tolerances the tests use": the same per-label OCC count on at least 99 % of label-frames, on
+The tolerance: the same per-label OCC count on at least 99 % of label-frames, on
 scenes with OCC >= 0.2. The reference casts, for every label and each of its 9 grid points, one ``mj_ray``
 from the point on the panel along (point - camera position), seeing only label panels and object ray
 colliders and excluding the label's own body (so its own panel). That single ray counts the label's own

@@ -1,7 +1,7 @@
 """The MjSpec scene builder and the batched label physics.
 
 Pins the compiled model's object counts and names, the viewer camera's pose against the numpy camera, and the
-label dynamics of CONTRACTS.md (impulse, drag 3 /s, 4 m/s speed cap per axis, square clamp, players on mocap).
+label dynamics (impulse, drag 3 /s, 4 m/s speed cap per axis, square clamp, players on mocap).
 """
 
 from __future__ import annotations
