@@ -25,12 +25,24 @@ def _load(spec: str):
 def cmd_data_stats(args) -> None:
     from rllabel.data import format_table1, scene_stats
 
+    from rllabel.data.paths import data_source
+
+    print(f"data: {data_source()}", file=sys.stderr)
     ds = _load(args.dataset)
     stats = scene_stats(ds.scenes)
     if args.json:
         print(json.dumps(stats))
     else:
         print(format_table1(stats, ds.name))
+
+
+def cmd_data_download(args) -> None:
+    """Fetch (or copy with --from) the public files rllabel reads, verified against the pinned manifest."""
+    from rllabel.data.download import download
+
+    result = download(args.group, args.dir, args.source, log=lambda s: print(s, file=sys.stderr))
+    print(f"{len(result['installed'])} file(s) installed, {len(result['present'])} already present, in "
+          f"{result['dir']}")
 
 
 def cmd_bench(args) -> None:
@@ -317,6 +329,12 @@ def build_parser() -> argparse.ArgumentParser:
     stats.add_argument("--dataset", default="nba", help="nba, stu, synthetic-court, synthetic-campus or a PATH")
     stats.add_argument("--json", action="store_true", help="print JSON (keys scenes, avg_max_objects, avg_speed, avg_distance)")
     stats.set_defaults(func=cmd_data_stats)
+    dl = data_sub.add_parser("download", help="fetch the public data and the authors' policies (pinned, checksummed)")
+    dl.add_argument("group", nargs="?", default="all", choices=["nba", "stu", "all"])
+    dl.add_argument("--dir", default=None, help="target folder (default ~/.cache/rllabel, where rllabel looks)")
+    dl.add_argument("--from", dest="source", default=None, metavar="DIR",
+                    help="install from a local copy (a data folder or a clone) instead of the network")
+    dl.set_defaults(func=cmd_data_download)
 
     ev = sub.add_parser("eval", help="evaluate placement methods (the paper's Table 2 and more)")
     ev.add_argument("--dataset", default="nba", help="nba, stu, synthetic-court, synthetic-campus or a PATH")

@@ -22,7 +22,8 @@ PUBLIC_DATA_HINT = (
     "sealneaward/nba-movement-data; and the paper's processed files (nba_full_split.csv, student_all.csv, and in the "
     "git history the per-player pos_data_*.csv) in the ASportsV/RL-Label repository. rllabel looks for "
     "nba/rl_label_processed/nba_full_split.csv and ucy/original_vsp/*.vsp inside one data folder: set "
-    f"{ENV_VAR}=/path/to/that/folder to point rllabel at it (default: ../shared/data next to the repository)."
+    f"{ENV_VAR}=/path/to/that/folder to point rllabel at it (default: ../shared/data next to the repository), or "
+    "fetch them with 'rllabel data download' (or 'rllabel data download --from DIR' from a local copy)."
 )
 
 
@@ -36,7 +37,8 @@ def data_root() -> Path | None:
 
     Order: ``$RLLABEL_DATA`` if set (it must then be a directory: a user who sets it expects it to be used, so a
     typo is an error rather than a silent fall-back to synthetic data); else ``<repo>/../shared/data``; else
-    ``./../shared/data`` relative to the working directory.
+    ``./../shared/data`` relative to the working directory; else the per-user folder that ``rllabel data
+    download`` fills (``~/.cache/rllabel``), once it holds data.
 
     Raises:
         DataError: ``RLLABEL_DATA`` is set but is not a directory.
@@ -50,4 +52,23 @@ def data_root() -> Path | None:
     for candidate in (_package_repo().parent / "shared" / "data", Path.cwd().parent / "shared" / "data"):
         if candidate.is_dir():
             return candidate
+    from rllabel.data.download import default_dir
+
+    cache = default_dir()
+    if any((cache / sub).is_dir() for sub in ("nba", "ucy", "authors_models")):
+        return cache
     return None
+
+
+def data_source() -> str:
+    """Where :func:`data_root` found the data, in words (``rllabel data stats`` prints it)."""
+    root = data_root()
+    if root is None:
+        return "no data folder found: built-in synthetic scenes (get the real data with 'rllabel data download')"
+    if os.environ.get(ENV_VAR):
+        how = f"${ENV_VAR}"
+    elif root.parent.name == "shared":
+        how = "../shared/data"
+    else:
+        how = "the per-user folder of 'rllabel data download'"
+    return f"{root} ({how})"

@@ -1,4 +1,4 @@
-"""PPO for label placement, assembled from TorchRL's pieces (Collector, GAE, ClipPPOLoss).
+"""PPO for label placement, assembled from TorchRL's pieces (Collector, GAE estimates, ClipPPOLoss).
 
 The loop in one function (``train``): collect ``num_envs x horizon`` decisions with the stochastic actor,
 compute GAE per agent, keep only the agent-steps of present, controlled labels (padded slots and labels
@@ -24,7 +24,6 @@ import torch
 from tensordict import TensorDict
 from torchrl.collectors import Collector
 from torchrl.objectives import ClipPPOLoss
-from torchrl.objectives.value import GAE
 
 from rllabel._util import plain
 from rllabel.data.augment import augment_train_split
@@ -34,6 +33,7 @@ from rllabel.evaluation.quick import run_quick
 from rllabel.evaluation.rollout import make_world
 from rllabel.models.policy import (ACTION, VALUE, LearnedPolicy, actor_net, dims_from_env, make_actor,
                                    make_critic, policy_state)
+from rllabel.training.advantages import masked_gae
 from rllabel.training.config import TrainConfig, controlled_at, schedules
 
 KEYS = dict(action=ACTION, sample_log_prob=("agents", "action_log_prob"), value=VALUE,
@@ -215,9 +215,6 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                        critic_coeff=cfg.value_coef, loss_critic_type=cfg.value_loss,
                        clip_value=cfg.clip if cfg.clip_value else None, normalize_advantage=False)
     loss.set_keys(**KEYS)
-    # vmap over the critic has no batching rule for CPU attention kernels and falls back to a slow loop.
-    gae = GAE(gamma=cfg.gamma, lmbda=cfg.lmbda, value_network=critic, average_gae=False, deactivate_vmap=True)
-    gae.set_keys(**{k: v for k, v in KEYS.items() if k in ("advantage", "value_target", "value", "reward", "done", "terminated")})
     optim = torch.optim.Adam(loss.parameters(), lr=cfg.lr)
     state = {"step": 0, "iteration": 0, "best": math.inf, "wall_s": 0.0, "history": []}
     ckpt_path = out / STATE_FILE
@@ -319,8 +316,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
             _agent_dones(data)
             mask = data["agents", "mask"]
             data.set(("next", "agents", "reward"), data["next", "agents", "reward"] * cfg.reward_scale)
-            with torch.no_grad():
-                gae(data)
+            masked_gae(data, critic, cfg.gamma, cfg.lmbda)  # TorchRL's GAE, the critic only where it counts
             if cfg.counterfactual_horizon:  # each label's own, exact gain replaces GAE's estimate
                 data.set(("agents", "advantage"), data["next", "agents", "info", "counterfactual"] * cfg.reward_scale)
             pending.append(TensorDict({"agents": data["agents"][mask]}, batch_size=[int(mask.sum())]))
