@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+from pathlib import Path
 import platform
 import time
 
@@ -291,12 +292,14 @@ def format_policy(result: dict) -> str:
 
 
 def bench_train(dataset, workers=(1, 2), iterations: int = 4, num_envs: int = 64, horizon: int = 32,
-                embed: int = 64, hidden: int = 128, seed: int = 0) -> dict:
+                embed: int = 128, hidden: int = 256, seed: int = 0) -> dict:
     """End-to-end training throughput (agent-decisions per second: collection, GAE and PPO updates).
 
-    Each setting runs ``iterations`` PPO iterations of ``num_envs x horizon`` decisions with every label
-    controlled, either in this process (1 worker: TorchRL ``Collector``) or with environments spread over
-    worker processes (TorchRL ``MultiSyncCollector``). No validation runs are timed.
+    Each setting runs ``iterations`` PPO updates (the recipe's network, head, epochs and minibatch; one
+    collection of ``num_envs x horizon`` decisions per update, every label controlled), either in this process
+    (1 worker: TorchRL ``Collector``) or with environments spread over worker processes (TorchRL
+    ``MultiSyncCollector``). No validation runs are timed. Each row also splits the wall time into
+    collection (simulation and the actor's sampling), GAE (the critic) and PPO updates, from the run's log.
     """
     import tempfile
 
@@ -309,14 +312,19 @@ def bench_train(dataset, workers=(1, 2), iterations: int = 4, num_envs: int = 64
         probe = max(len(s.ids) for s in dataset.scenes)  # upper bound on labels per scene
         cfg = train_config("stu" if dataset.kind == "campus" else "nba", seed=seed, num_envs=num_envs,
                            horizon=horizon, curriculum=((0.0, 10 ** 6),), eval_every=10 ** 9, workers=w,
-                           total_steps=iterations * num_envs * horizon * probe,
+                           total_steps=iterations * num_envs * horizon * probe, buffer_size=0,
                            model=ModelConfig(embed=embed, hidden=hidden))
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
             summary = train(dataset, cfg, tmp, progress=False, tensorboard=False, log=lambda s: None)
             wall = time.perf_counter() - t0
+            import csv
+
+            log = list(csv.DictReader(open(Path(tmp) / "progress.csv")))
+        split = {k: sum(float(r[f"time/{k}"]) for r in log) for k in ("collect_s", "gae_s", "update_s")}
         rows.append({"workers": w, "steps": summary["steps"], "iterations": summary["iterations"],
-                     "wall_s": wall, "label_decisions_per_s": summary["steps"] / wall})
+                     "wall_s": wall, "label_decisions_per_s": summary["steps"] / wall,
+                     **split, **{f"{k[:-2]}_share": v / wall for k, v in split.items()}})
     return {"benchmark": "train", "dataset": dataset.name, "num_envs": num_envs, "horizon": horizon,
             "model": {"embed": embed, "hidden": hidden}, "rows": rows, "cpu_count": os.cpu_count()}
 
@@ -324,9 +332,11 @@ def bench_train(dataset, workers=(1, 2), iterations: int = 4, num_envs: int = 64
 def format_train(result: dict) -> str:
     lines = [f"dataset: {result['dataset']}  envs: {result['num_envs']}  horizon: {result['horizon']}  "
              f"network: {result['model']['embed']}/{result['model']['hidden']}",
-             "| collector workers | agent-steps | wall (s) | label-decisions/s |", "|---|---|---|---|"]
+             "| collector workers | agent-steps | wall (s) | label-decisions/s | collection | GAE | PPO updates |",
+             "|---|---|---|---|---|---|---|"]
     for r in result["rows"]:
-        lines.append(f"| {r['workers']} | {r['steps']:,} | {r['wall_s']:.1f} | {r['label_decisions_per_s']:.0f} |")
+        lines.append(f"| {r['workers']} | {r['steps']:,} | {r['wall_s']:.1f} | {r['label_decisions_per_s']:.0f} | "
+                     f"{r['collect_share']:.0%} | {r['gae_share']:.0%} | {r['update_share']:.0%} |")
     last = result["rows"][-1]
     lines.append(f"train_label_decisions_per_s: {last['label_decisions_per_s']:.0f}")
     return "\n".join(lines)
