@@ -26,7 +26,7 @@ import numpy as np
 from rllabel.data import nba, scenes, synthetic, ucy
 from rllabel.data._textio import parse_rows, read_text
 from rllabel.data.paths import PUBLIC_DATA_HINT, data_root
-from rllabel.data.trajectories import Trajectories
+from rllabel.data.trajectories import Trajectories, check_motion
 from rllabel.errors import DataError
 
 KINDS = ("court", "campus")
@@ -120,7 +120,7 @@ def _fresh(ds: Dataset) -> Dataset:
 
 @functools.lru_cache(maxsize=8)
 def _nba(path: str, stamp: tuple) -> Dataset:
-    sc = [_freeze(s) for s in nba.load_nba_scenes_csv(path)]
+    sc = [_freeze(check_motion(s)) for s in nba.load_nba_scenes_csv(path)]
     if len(sc) != 26:
         raise DataError(f"{path}: expected the paper's 26 NBA scenes, found {len(sc)}")
     return Dataset("nba", "court", sc, fixed_splits(len(sc), NBA_TEST, NBA_VAL), source=path)
@@ -128,7 +128,7 @@ def _nba(path: str, stamp: tuple) -> Dataset:
 
 @functools.lru_cache(maxsize=8)
 def _stu(folder: str, stamp: tuple) -> Dataset:
-    sc = [_freeze(s) for s in scenes.stu_scenes(folder)]
+    sc = [_freeze(check_motion(s)) for s in scenes.stu_scenes(folder)]
     return Dataset("stu", "campus", sc, fixed_splits(len(sc), STU_TEST, STU_VAL), source=folder)
 
 
@@ -206,9 +206,9 @@ def detect_format(path: str | Path) -> str:
 
     Folders are recognised by the files they hold (per-player CSVs first, then ``.vsp``, ``.json``/``.7z``,
     ``.txt``, other ``.csv``); files by their extension, and ``.csv`` files by their content: a header with
-    ``x_loc`` is a per-player SportVU file; a headerless 4-column file whose ``player_idx`` values recur under
-    several scene indices (or whose name says ``nba``) is a scene file like ``nba_full_split.csv``; any other is a
-    ``student_all.csv``-like file of start time, person, x, y.
+    ``x_loc`` is a per-player SportVU file; a headerless 4-column file whose players all have equal row counts
+    within each scene is a scene file like ``nba_full_split.csv``; any other is a ``student_all.csv``-like file
+    of start time, person, x, y. File names are never consulted.
 
     Raises:
         DataError: Nothing recognisable.
@@ -238,20 +238,32 @@ def detect_format(path: str | Path) -> str:
         first = next((line for line in text.splitlines() if line.strip()), "")
         if "x_loc" in first:
             return "sportvu_player_csvs"
-        if "nba" in path.name.lower():
-            return "nba_scenes_csv"
-        if "student" in path.name.lower():
-            return "rl_label_students"
         table = parse_rows(path, text.splitlines(), ("c0", "c1", "x", "y"))
-        c0, c1 = table[:, 0], table[:, 1]
-        if np.allclose(c0, np.round(c0)) and np.allclose(c1, np.round(c1)):
-            cut = np.flatnonzero(np.diff(c1) != 0) + 1
-            firsts = c1[np.concatenate([[0], cut])]
-            if len(np.unique(firsts)) < len(firsts):
-                return "nba_scenes_csv"
-        return "rl_label_students"
+        return "nba_scenes_csv" if _looks_like_scene_file(table) else "rl_label_students"
     raise DataError(f"{path}: unknown trajectory format {suffix or '(no extension)'!r}; rllabel reads .vsp, .txt "
                     "(ETH/UCY), .csv (SportVU per-player, nba_full_split, student_all), .json and .7z (SportVU)")
+
+
+def _looks_like_scene_file(table: np.ndarray) -> bool:
+    """A table of (scene, player, x, y) rows like ``nba_full_split.csv``, judged by its content alone.
+
+    In a scene file both index columns are whole numbers and every player of a scene has the same number of
+    rows (the recording's frames); in a students file (start time, person, x, y) people are tracked for
+    different lengths. A scene with a single player cannot tell the two apart and is read as a scene file
+    only if its first column is a whole number.
+    """
+    c0, c1 = table[:, 0], table[:, 1]
+    if not (np.allclose(c0, np.round(c0)) and np.allclose(c1, np.round(c1))):
+        return False
+    cut = np.flatnonzero((np.diff(c1) != 0) | (np.diff(c0) != 0)) + 1
+    starts = np.concatenate([[0], cut])
+    lengths = np.diff(np.concatenate([starts, [len(c0)]]))
+    scene_of_run = c0[starts]
+    for s in np.unique(scene_of_run):
+        runs = lengths[scene_of_run == s]
+        if len(runs) > 1 and len(np.unique(runs)) > 1:
+            return False
+    return True
 
 
 def load_path(path: str | Path) -> tuple[str, list[Trajectories]]:
@@ -311,7 +323,7 @@ def _nonempty(path: Path, sc: list[Trajectories]) -> list[Trajectories]:
     if not sc:
         raise DataError(f"{path}: holds no usable 15 s scene ({scenes.SCENE_FRAMES} frames at 25 Hz with objects, "
                         "and for court data no stoppage, teleport or line-up change inside)")
-    return sc
+    return [check_motion(s) for s in sc]
 
 
 @functools.lru_cache(maxsize=16)

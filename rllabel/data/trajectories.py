@@ -77,6 +77,32 @@ def map_frame_meta(meta: dict, num_frames: int, fn) -> dict:
             for k, v in meta.items()}
 
 
+MAX_EXTENT_M = 100.0
+"""Largest plausible |x| or |y| of an object (m). The real scenes stay within 16 m of their centre."""
+MAX_SPEED_M_S = 20.0
+"""Largest plausible object speed between consecutive frames (m/s). The real data's fastest is 11.8 m/s (a
+SportVU player at a clock correction); a sprinter reaches about 12."""
+
+
+def check_motion(traj: Trajectories) -> Trajectories:
+    """Raise :class:`DataError` if an object of a scene jumps faster than :data:`MAX_SPEED_M_S` between frames.
+
+    Applied to the scenes a data set is made of, not to whole recordings: a raw SportVU quarter jumps at dead
+    balls and clock corrections, and the scene cutter leaves those out; inside a scene a jump is bad data.
+    """
+    pos, pres = traj.positions, traj.present
+    both = pres[1:] & pres[:-1]
+    step = np.linalg.norm(np.diff(pos, axis=0), axis=-1) / traj.dt
+    fast = both & (step > MAX_SPEED_M_S)
+    if fast.any():
+        f, j = np.argwhere(fast)[0]
+        where = f" in {traj.source}" if traj.source else ""
+        raise DataError(f"implausible jump of {step[f, j] * traj.dt:.3g} m in {traj.dt:g} s ({step[f, j]:.3g} m/s){where} "
+                        f"between frames {f} and {f + 1}, object {traj.ids[j]}: objects move at most "
+                        f"{MAX_SPEED_M_S:g} m/s")
+    return traj
+
+
 def validate(traj: Trajectories) -> None:
     """Raise :class:`DataError` with a clear message if ``traj`` is not usable.
 
@@ -100,6 +126,13 @@ def validate(traj: Trajectories) -> None:
         raise DataError(f"non-finite position (NaN or inf){where} at frame {bad[0]}, object {bad[1]}")
     if not (np.isfinite(traj.dt) and traj.dt > 0):
         raise DataError(f"time step must be positive{where}, got {traj.dt}")
+    name = lambda j: traj.ids[j] if len(traj.ids) == pos.shape[1] else j
+    far = (np.abs(pos) > MAX_EXTENT_M).any(-1) & pres
+    if far.any():
+        f, j = np.argwhere(far)[0]
+        raise DataError(f"implausible position ({pos[f, j, 0]:.4g}, {pos[f, j, 1]:.4g}) m{where} at frame {f}, "
+                        f"object {name(j)}: positions must lie within {MAX_EXTENT_M:g} m of the scene's centre")
+
     if len(traj.ids) != pos.shape[1]:
         raise DataError(f"{len(traj.ids)} ids for {pos.shape[1]} objects{where}")
     for label, seq in (("names", traj.names), ("teams", traj.teams)):
