@@ -143,7 +143,8 @@ def cmd_train(args) -> None:
     overrides = {k: v for k, v in {
         "total_steps": args.total_steps, "num_envs": args.num_envs, "horizon": args.horizon,
         "warm_start_steps": args.warm_start, "eval_every": args.eval_every, "minibatch": args.minibatch,
-        "epochs": args.epochs, "lr": args.lr, "buffer_size": args.buffer_size, "residual": True if args.residual else None,
+        "epochs": args.epochs, "lr": args.lr, "buffer_size": args.buffer_size,
+        "clip_value": False if args.no_value_clip else None, "residual": True if args.residual else None,
         "curriculum": ((0.0, 10 ** 6),) if args.no_curriculum else None, "workers": args.workers,
         "threads": args.threads, "offset_path_penalty": args.offset_path_penalty,
         "teacher_passes": args.teacher_passes, "teacher_prediction": args.teacher,
@@ -358,6 +359,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="PPO settings: mlagents (default: the authors' trainer, see rllabel.training.config) or "
                          "legacy (rllabel's earlier TanhNormal settings)")
     tr.add_argument("--buffer-size", type=int, default=None, help="agent-steps per PPO update (204800; 0 = one collection)")
+    tr.add_argument("--no-value-clip", action="store_true",
+                    help="do not clip the critic's change per update (the recipe clips it to epsilon, as ML-Agents)")
     tr.add_argument("--warm-start", type=int, default=None, help="behaviour-cloning updates on the force baseline first")
     tr.add_argument("--num-envs", type=int, default=None)
     tr.add_argument("--horizon", type=int, default=None)

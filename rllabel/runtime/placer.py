@@ -41,6 +41,8 @@ from rllabel.runtime.errors import PlacerInputError
 
 TIME_EPS = 1e-9
 """Seconds of slack when comparing the app clock with physics-step times (float accumulation of dt)."""
+MAX_COORDINATE = 1e6
+"""Largest accepted |coordinate| (m) or |velocity| (m/s): beyond it the input is bad, not a scene."""
 INVALID_MODES = ("raise", "drop")
 
 
@@ -95,6 +97,8 @@ class LabelPlacer:
     def __init__(self, policy: "str | PolicyFn", *, config: LabelEnvConfig | None = None, fovy: float = DEFAULT_FOVY,
                  width: int = SCREEN_W, height: int = SCREEN_H, threads: int = 1, max_frame_dt: float = 0.25,
                  invalid: str = "raise"):
+        if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+            raise PlacerInputError(f"threads must be a whole number >= 1, got {threads!r}")
         if isinstance(policy, (str,)) or hasattr(policy, "__fspath__"):
             from rllabel.runtime.policy import OnnxPolicy
 
@@ -315,14 +319,16 @@ class LabelPlacer:
             for i in ids:
                 (dup.append(i) if i in seen else seen.add(i))
             raise PlacerInputError(f"ids must be unique within a frame; repeated: {dup[:5]}")
-        bad = ~np.isfinite(pos).all(-1)
+        # Non-finite or astronomically far values (1e300 would overflow the projection) are bad input.
+        bad = ~(np.isfinite(pos) & (np.abs(pos) <= MAX_COORDINATE)).all(-1)
         if vel is not None:
-            bad |= ~np.isfinite(vel).all(-1)
+            bad |= ~(np.isfinite(vel) & (np.abs(vel) <= MAX_COORDINATE)).all(-1)
         dropped: list = []
         if bad.any():
             which = [ids[j] for j in np.flatnonzero(bad)]
             if self.invalid == "raise":
-                raise PlacerInputError(f"non-finite position or velocity for ids {which[:5]}"
+                raise PlacerInputError(f"non-finite or implausible (|x| > {MAX_COORDINATE:g}) position or velocity "
+                                       f"for ids {which[:5]}"
                                        f"{' ...' if len(which) > 5 else ''} (use invalid='drop' to skip such objects)")
             dropped = which
             keep = np.flatnonzero(~bad)
@@ -346,6 +352,8 @@ def _as_points(a, n: int, name: str) -> np.ndarray:
 
 
 def _check_dt(dt) -> float:
+    if isinstance(dt, bool):
+        raise PlacerInputError(f"dt must be a number of seconds, got {dt!r}")
     try:
         dt = float(dt)
     except (TypeError, ValueError):
@@ -356,10 +364,14 @@ def _check_dt(dt) -> float:
 
 
 def _check_intrinsics(intr) -> tuple[float, int, int]:
+    if any(isinstance(x, bool) for x in intr):
+        raise PlacerInputError("intrinsics must be numbers (fovy degrees, width px, height px), not booleans")
     try:
         fovy, w, h = (float(x) for x in intr)
     except (TypeError, ValueError):
         raise PlacerInputError("intrinsics must be (fovy degrees, width px, height px)") from None
+    if math.isfinite(w) and math.isfinite(h) and (w != round(w) or h != round(h)):
+        raise PlacerInputError(f"the image size must be whole pixels, got {intr[1]!r} x {intr[2]!r}")
     if not (math.isfinite(fovy) and 0 < fovy < 180):
         raise PlacerInputError(f"the vertical field of view must lie in (0, 180) degrees, got {fovy!r}")
     if not (math.isfinite(w) and math.isfinite(h) and w > 0 and h > 0):

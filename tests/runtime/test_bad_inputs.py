@@ -80,7 +80,7 @@ def test_zero_objects_is_fine(placer):
     assert len(out) == 0
 
 
-@pytest.mark.parametrize("dt", [-0.01, np.nan, np.inf, "fast"])
+@pytest.mark.parametrize("dt", [-0.01, np.nan, np.inf, "fast", True])
 def test_bad_time_step(placer, dt):
     with pytest.raises(PlacerInputError, match="dt must be"):
         placer.update(IDS, POS, VEL, dt=dt)
@@ -108,13 +108,34 @@ def test_bad_camera(placer, camera, match):
 
 
 @pytest.mark.parametrize("intr,match", [((0.0, 1920, 1080), "field of view"), ((200.0, 1920, 1080), "field of view"),
-                                        ((60.0, 0, 1080), "image size"), ((60.0,), "intrinsics")])
+                                        ((60.0, 0, 1080), "image size"), ((60.0,), "intrinsics"),
+                                        ((60.0, 1.5, 1080), "whole pixels"), ((True, 1920, 1080), "booleans")])
 def test_bad_intrinsics(placer, intr, match):
     with pytest.raises(PlacerInputError, match=match):
         placer.update(IDS, POS, VEL, intrinsics=intr)
     if len(intr) == 3:
         with pytest.raises(PlacerInputError, match=match):
             LabelPlacer(still, config=CFG, fovy=intr[0], width=intr[1], height=intr[2])
+
+
+@pytest.mark.parametrize("value", [1e300, -1e30])
+def test_absurd_coordinates_raise_without_numpy_warnings(placer, value):
+    import warnings
+
+    pos = POS.copy()
+    pos[2, 1] = value
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an overflow warning leaking from numpy would fail here
+        with pytest.raises(PlacerInputError, match=r"implausible .* ids \[3\]"):
+            placer.update(IDS, pos, VEL)
+        with pytest.raises(PlacerInputError, match=r"implausible .* ids \[3\]"):
+            placer.update(IDS, POS, np.where(np.arange(3)[:, None] == 2, value, VEL))
+
+
+@pytest.mark.parametrize("threads", [-1, 0, 1.5, True])
+def test_bad_thread_counts(threads):
+    with pytest.raises(PlacerInputError, match="threads"):
+        LabelPlacer(still, config=CFG, threads=threads)
 
 
 def test_bad_constructor_arguments():
