@@ -113,3 +113,13 @@ def test_a_policy_of_the_other_profile_is_refused(tmp_path, capsys):
     torch.save(policy_state(make_actor(54, 13, 2, cfg), (54, 13, 2), cfg, "synthetic-campus"), tmp_path / "c.pt")
     _one_line_error(capsys, ["eval", "--dataset", "synthetic-court", "--methods", f"rl={tmp_path / 'c.pt'}"],
                     "cannot run on")
+
+
+def test_a_reused_eval_folder_keeps_no_stale_rollouts(tmp_path, capsys):
+    out = tmp_path / "ev"
+    assert main(["eval", "--dataset", "synthetic-court", "--split", "test", "--methods", "no,force", "--out", str(out)]) == 0
+    assert (out / "rollouts" / "force").is_dir()
+    (out / "notes.txt").write_text("mine")
+    assert main(["eval", "--dataset", "synthetic-court", "--split", "test", "--methods", "no", "--out", str(out)]) == 0
+    assert not (out / "rollouts" / "force").exists() and (out / "rollouts" / "no").is_dir()
+    assert (out / "notes.txt").read_text() == "mine"  # only rllabel's own files are replaced

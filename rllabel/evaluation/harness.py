@@ -153,7 +153,15 @@ def evaluate(dataset, split: str, methods: list[tuple[str, str, str | None]], ou
     cfg = config_for(dataset, yaw_range=(float(yaw), float(yaw))) if yaw else config_for(dataset)
     out = Path(out_dir) if out_dir else None
     if out:
+        if out.exists() and not out.is_dir():
+            raise RLLabelError(f"--out {out} is a file, not a folder")
         out.mkdir(parents=True, exist_ok=True)
+        # A reused folder must not mix runs: the previous evaluation's own files go (nothing else is touched).
+        import shutil
+
+        shutil.rmtree(out / "rollouts", ignore_errors=True)
+        for name in ("metrics.json", "per_scene.csv", "table.md"):
+            (out / name).unlink(missing_ok=True)
     result = {"dataset": dataset.name, "split": split, "scenes": ids, "methods": {}, "meta": {}}
     rows = []
     timings = {}
