@@ -26,6 +26,54 @@ HEADING_MIN_SPEED = 0.05
 """Objects slower than this (m/s) have no heading: their normal is zero."""
 
 
+KD_TREE_MIN_LABELS = 64
+"""Scenes with more labels than this find neighbours with a k-d tree instead of the all-pairs distance matrix
+(the quadratic cost dominated a placer frame from a few hundred objects on)."""
+
+
+def _nearest_dense(p_l, p_o, present, k, aspect):
+    """The K nearest candidates of every label [B, N, K'] (in no particular order) and their validity."""
+    b, n = present.shape
+    du = p_l[:, None, :, 0] - p_l[:, :, None, 0]
+    dv = p_l[:, None, :, 1] - p_l[:, :, None, 1]
+    ou = p_o[:, None, :, 0] - p_l[:, :, None, 0]
+    ov = p_o[:, None, :, 1] - p_l[:, :, None, 1]
+    a2 = aspect ** 2
+    dist = np.concatenate([a2 * du * du + dv * dv, a2 * ou * ou + ov * ov], -1)  # squared, [B, N, 2N]
+    valid = np.concatenate([present, present], 1)[:, None, :] & present[:, :, None]
+    eye = np.eye(n, dtype=bool)
+    valid &= ~np.concatenate([eye, eye], 1)[None]
+    dist = np.where(valid, dist, np.inf)
+    if 2 * n > k:  # the K nearest in no particular order: the encoder is permutation invariant
+        order = np.argpartition(dist, k - 1, axis=-1)[..., :k]
+    else:
+        order = np.argsort(dist, axis=-1)
+    return order, np.isfinite(np.take_along_axis(dist, order, -1))
+
+
+def _nearest_kd(p_l, p_o, present, k, aspect):
+    """The same as :func:`_nearest_dense` for one scene, with a k-d tree over the present candidates."""
+    from scipy.spatial import cKDTree
+
+    n = present.shape[1]
+    pts = np.concatenate([p_l[0, :, :2], p_o[0, :, :2]], 0) * np.array([aspect, 1.0])
+    cand = np.flatnonzero(np.concatenate([present[0], present[0]]))
+    order = np.zeros((1, n, k), np.int64)
+    mask = np.zeros((1, n, k), bool)
+    labels = np.flatnonzero(present[0])
+    if cand.size == 0 or labels.size == 0:
+        return order, mask
+    q = min(k + 2, cand.size)  # the own label and the own object may be among the nearest
+    _, idx = cKDTree(pts[cand]).query(pts[labels], k=q)
+    found = cand[np.asarray(idx).reshape(labels.size, q)]
+    own = (found == labels[:, None]) | (found == labels[:, None] + n)
+    for r, j in enumerate(labels):
+        keep = found[r][~own[r]][:k]
+        order[0, j, :keep.size] = keep
+        mask[0, j, :keep.size] = True
+    return order, mask
+
+
 def ray_points(cam: Camera, cam_xyz: np.ndarray, depth: np.ndarray, depth_scale: float) -> np.ndarray:
     """Camera coordinates [..., 3] -> ray space (u, v, depth / depth_scale)."""
     uv = cam.tangent_to_uv(cam_xyz[..., :2] / depth[..., None])
@@ -63,24 +111,12 @@ def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, objec
     self_feat *= present[..., None]
 
     # Candidates: other labels (0..N-1) then other objects (N..2N-1), by screen distance in pixel-like units.
-    du = p_l[:, None, :, 0] - p_l[:, :, None, 0]
-    dv = p_l[:, None, :, 1] - p_l[:, :, None, 1]
-    ou = p_o[:, None, :, 0] - p_l[:, :, None, 0]
-    ov = p_o[:, None, :, 1] - p_l[:, :, None, 1]
-    a2 = cam.aspect ** 2
-    dist = np.concatenate([a2 * du * du + dv * dv, a2 * ou * ou + ov * ov], -1)  # squared, [B, N, 2N]
-    valid = np.concatenate([present, present], 1)[:, None, :] & present[:, :, None]
-    eye = np.eye(n, dtype=bool)
-    valid &= ~np.concatenate([eye, eye], 1)[None]
-    dist = np.where(valid, dist, np.inf)
     k = num_neighbours
-    m = 2 * n
-    if m > k:  # the K nearest in no particular order: the encoder is permutation invariant
-        order = np.argpartition(dist, k - 1, axis=-1)[..., :k]
+    if b == 1 and n > KD_TREE_MIN_LABELS:  # one large scene (a deployed placer): a k-d tree, about N log N
+        order, mask = _nearest_kd(p_l, p_o, present, k, cam.aspect)
     else:
-        order = np.argsort(dist, axis=-1)
+        order, mask = _nearest_dense(p_l, p_o, present, k, cam.aspect)
     kk = order.shape[-1]
-    mask = np.isfinite(np.take_along_axis(dist, order, -1))
     # One table of absolute candidate features, gathered once, then made relative to the label by one
     # subtraction: [is_object, position, velocity, normal, leader end].
     zeros3 = np.zeros_like(p_l)

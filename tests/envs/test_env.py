@@ -203,3 +203,19 @@ def test_asymmetric_critic_lookahead(small_scenes):
     object_later = later[..., 0:3] + later[..., 9:12]  # label ray position + (object - label)
     pres = world.obs.present[0]
     assert np.allclose(future[0][pres], (object_later - label_now)[0][pres], atol=1e-9)
+
+
+def test_k_d_tree_neighbours_equal_the_all_pairs_ones():
+    """Large single scenes (a deployed placer) take the k-d tree path; it finds the same K nearest."""
+    from rllabel.envs.observations import KD_TREE_MIN_LABELS, _nearest_dense, _nearest_kd
+
+    rng = np.random.default_rng(3)
+    n = KD_TREE_MIN_LABELS * 3
+    p_l, p_o = rng.uniform(0, 1, (1, n, 3)), rng.uniform(0, 1, (1, n, 3))
+    present = rng.random((1, n)) > 0.2
+    a, ma = _nearest_dense(p_l, p_o, present, 15, 16 / 9)
+    b, mb = _nearest_kd(p_l, p_o, present, 15, 16 / 9)
+    assert (ma == mb).all()
+    for j in np.flatnonzero(present[0]):
+        assert set(a[0, j][ma[0, j]]) == set(b[0, j][mb[0, j]])
+        assert j not in b[0, j][mb[0, j]] and j + n not in b[0, j][mb[0, j]]
