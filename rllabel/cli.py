@@ -8,9 +8,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 from rllabel.errors import RLLabelError
+
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"  # no display: render offscreen (must be set before MuJoCo is imported)
 
 
 def _load(spec: str):
@@ -185,9 +189,16 @@ def cmd_demo(args) -> None:
     from rllabel.data import data_root
     from rllabel.evaluation.harness import evaluate, format_table, parse_methods
 
+    import shutil
+
     root = Path(__file__).resolve().parents[1]
     names = ["nba", "stu"] if data_root() is not None else ["synthetic-court", "synthetic-campus"]
+    if data_root() is None:
+        print("no public data found: the demo runs on rllabel's built-in synthetic scenes, whose numbers are not "
+              "comparable with the paper's ('rllabel data download' fetches the real data)", file=sys.stderr)
     out = Path(args.out)
+    check_out_dir(str(out))
+    shutil.rmtree(out / "report", ignore_errors=True)  # each demo starts from a clean report (no stale images)
     for name in names:
         ds = _load(name)
         methods = "no,force-published,force"

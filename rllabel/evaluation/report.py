@@ -425,6 +425,11 @@ def build_report(from_dirs, out_dir, runs=(), options: ReportOptions | None = No
     page.md += ["# rllabel evaluation report", ""]
     page.p(f"Built {created} from " + ", ".join(f"{e.key} ({e.folder}, {e.metrics.get('split', '?')} scenes "
                                                  f"{e.metrics.get('scenes', [])})" for e in evals) + ".", "meta")
+    synthetic = [e.key for e in evals if e.metrics.get("meta", {}).get("synthetic")]
+    if synthetic:
+        page.p(f"<b>Synthetic scenes</b> ({', '.join(synthetic)}): rllabel's built-in scenes, used because the public "
+               "data was not found ('rllabel data download' fetches it). These numbers are not comparable with the "
+               "paper's.", "note")
     notes_at = len(page.html), len(page.md)
 
     t = time.perf_counter()
@@ -749,7 +754,7 @@ def _render_all(jobs, img: Path, opt: ReportOptions, summary: dict) -> dict:
         show = show if show in have else have[0]
         plan.append((ev, name, have, seg_scenes, show))
         total += opt.strip_frames + opt.gif_frames + opt.seg_frames * len(seg_scenes)
-    bar = tqdm(total=total, desc="rendering", unit="frame", disable=not opt.progress, file=sys.stderr,
+    bar = tqdm(total=total, desc="rendering", unit="frame", disable=not (opt.progress and sys.stderr.isatty()), file=sys.stderr,
                dynamic_ncols=True)
     timer = Timer()
     renderers: dict = {}

@@ -289,7 +289,11 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=cfg.total_steps, initial=state["step"], unit="step", unit_scale=True, dynamic_ncols=True)
+        import sys
+
+        # Not on a terminal (a log file), a bar would write one carriage-return update after another.
+        bar = tqdm(total=cfg.total_steps, initial=state["step"], unit="step", unit_scale=True, dynamic_ncols=True,
+                   disable=not sys.stderr.isatty())
     interrupted = False
     previous = signal.getsignal(signal.SIGINT)
 
