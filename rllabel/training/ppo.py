@@ -218,6 +218,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
     optim = torch.optim.Adam(loss.parameters(), lr=cfg.lr)
     state = {"step": 0, "iteration": 0, "best": math.inf, "wall_s": 0.0, "history": []}
     ckpt_path = out / STATE_FILE
+    saved: dict = {}
     resume_distillation = resume and not ckpt_path.is_file() and (out / "distill.pt").is_file()
     if resume_distillation:
         log(f"resuming the distillation saved in {out / 'distill.pt'}")
@@ -253,13 +254,24 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
             "wall_s": state["wall_s"], "torch_rng": torch.get_rng_state(),
             "np_rng": json.dumps(env.world.rng.bit_generator.state),
             "critic_lookahead": list(env_cfg.critic_lookahead), "augment": list(cfg.augment),
+            "warm_start_done": state["warm_start_done"],
         }, ckpt_path)
 
-    if cfg.warm_start_steps and not resume:
+    # Behaviour-cloning updates still to do: all of them in a new run, the rest after an interrupted one.
+    state["warm_start_done"] = int(saved.get("warm_start_done", cfg.warm_start_steps)) if resume and ckpt_path.is_file() else 0
+    remaining = cfg.warm_start_steps - state["warm_start_done"]
+    if cfg.warm_start_steps and remaining > 0:
         from rllabel.training.warm_start import warm_start
 
-        state["warm_start"] = warm_start(dataset, actor, critic, env_cfg, cfg.gamma, cfg.warm_start_steps,
-                                         seed=cfg.seed, log=log)
+        if state["warm_start_done"]:
+            log(f"continuing the warm start after update {state['warm_start_done']} of {cfg.warm_start_steps}")
+        state["warm_start"] = warm_start(dataset, actor, critic, env_cfg, cfg.gamma, remaining, seed=cfg.seed, log=log)
+        state["warm_start_done"] += state["warm_start"]["updates"]
+        if state["warm_start"].get("interrupted"):  # Ctrl-C: keep what was learnt, --resume continues it
+            save_state()
+            log(f"interrupted during the warm start: checkpoint saved after update {state['warm_start_done']} of "
+                f"{cfg.warm_start_steps} in {ckpt_path}; continue with --resume {out}")
+            raise KeyboardInterrupt
         if not cfg.residual:  # explore around the imitated policy, not away from it
             with torch.no_grad():
                 actor.module[0].module.log_std.fill_(cfg.warm_start_log_std)

@@ -93,6 +93,18 @@ def warm_start(dataset, actor, critic, env_cfg, gamma: float, updates: int, batc
     ret_scale = float(ret.abs().mean()) + 1e-6
     gen = torch.Generator().manual_seed(seed)
     last = {}
+    done = 0
+    try:
+        done = _fit(actor_net, critic_net, opt, params, demos, target, ret, ret_scale, gen, n, batch, updates, last, log)
+    except KeyboardInterrupt:  # the caller saves the weights so far; the finished updates are counted
+        done = last.get("_updates", 0)
+        last.pop("_updates", None)
+        return {"samples": n, "updates": done, "wall_s": time.perf_counter() - t0, "interrupted": True, **last}
+    last.pop("_updates", None)
+    return {"samples": n, "updates": done, "wall_s": time.perf_counter() - t0, **last}
+
+
+def _fit(actor_net, critic_net, opt, params, demos, target, ret, ret_scale, gen, n, batch, updates, last, log) -> int:
     for u in range(updates):
         idx = torch.randint(0, n, (min(batch, n),), generator=gen)
         loc, _ = actor_net(demos["own"][idx], demos["neighbours"][idx], demos["neighbour_mask"][idx])
@@ -104,7 +116,7 @@ def warm_start(dataset, actor, critic, env_cfg, gamma: float, updates: int, batc
         (bc + vl).backward()
         torch.nn.utils.clip_grad_norm_(params, 1.0)
         opt.step()
-        last = {"bc_mse": float(bc.detach()), "value_mse": float(vl.detach())}
+        last.update({"bc_mse": float(bc.detach()), "value_mse": float(vl.detach()), "_updates": u + 1})
         if (u + 1) % max(1, updates // 5) == 0:
             log(f"warm start {u + 1}/{updates}: action MSE {last['bc_mse']:.4f}, value MSE (scaled) {last['value_mse']:.4f}")
-    return {"samples": n, "updates": updates, "wall_s": time.perf_counter() - t0, **last}
+    return updates

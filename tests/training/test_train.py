@@ -189,3 +189,26 @@ def test_asymmetric_critic_trains_and_its_heatmap_replays(tmp_path):
     with pytest.raises(RLLabelError, match="different model or observation"):
         train(ds, replace(cfg, critic_lookahead=(), total_steps=cfg.total_steps * 2), tmp_path, resume=True,
               progress=False, tensorboard=False)
+
+
+def test_ctrl_c_during_the_warm_start_is_checkpointed_and_resumed(tmp_path, monkeypatch):
+    import rllabel.training.warm_start as ws
+
+    real = ws._fit
+
+    def interrupted(actor_net, critic_net, opt, params, demos, target, ret, ret_scale, gen, n, batch, updates, last, log):
+        real(actor_net, critic_net, opt, params, demos, target, ret, ret_scale, gen, n, batch, 3, last, log)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ws, "_fit", interrupted)
+    cfg = _tiny(warm_start_steps=10)
+    with pytest.raises(KeyboardInterrupt):
+        train(crowd(), cfg, tmp_path, progress=False, tensorboard=False, log=lambda s: None)
+    saved = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
+    assert saved["warm_start_done"] == 3 and saved["step"] == 0
+    monkeypatch.setattr(ws, "_fit", real)
+    lines = []
+    summary = train(crowd(), cfg, tmp_path, resume=True, progress=False, tensorboard=False, log=lines.append)
+    assert any("continuing the warm start after update 3 of 10" in s for s in lines)
+    assert summary["iterations"] == 2
+    assert torch.load(tmp_path / "checkpoint.pt", weights_only=True)["warm_start_done"] == 10
