@@ -211,9 +211,12 @@ def cmd_demo(args) -> None:
         result = evaluate(ds, "test", parse_methods(methods), str(out / name), log=lambda s: print(s, file=sys.stderr))
         print(format_table(result))
     print(f"results in {out}/<dataset>/ (metrics.json, per_scene.csv, table.md, rollouts/)")
-    from rllabel.evaluation.report import build_report
+    from rllabel.evaluation.report import ReportOptions, build_report
 
-    report = build_report([str(out / name) for name in names], out / "report", log=lambda s: print(s, file=sys.stderr))
+    # The quick default measures pixel-accurate occlusion on 2 scenes per method; --full-report on all of them.
+    opts = ReportOptions(seg_scenes=None if args.full_report else 2)
+    report = build_report([str(out / name) for name in names], out / "report", options=opts,
+                          log=lambda s: print(s, file=sys.stderr))
     print(f"report: {report['html']} (Markdown copy {report['markdown']}; built in {report['timings']['total_s']:.0f} s)")
 
 
@@ -434,6 +437,8 @@ def build_parser() -> argparse.ArgumentParser:
     view.set_defaults(func=cmd_view)
     demo = sub.add_parser("demo", help="evaluate every method on both data sets' test scenes")
     demo.add_argument("--out", default="results/demo")
+    demo.add_argument("--full-report", action="store_true",
+                      help="segmentation renders on every test scene (default: the first 2, a quicker report)")
     demo.set_defaults(func=cmd_demo)
 
     rep = sub.add_parser("report", help="HTML + Markdown report of evaluation folders (and training logs)")
