@@ -184,13 +184,15 @@ def cmd_train(args) -> None:
 
 def cmd_demo(args) -> None:
     """The main job on a built-in default: evaluate every method on both data sets' test scenes."""
+    import shutil
+    import time
     from pathlib import Path
 
     from rllabel.data import data_root
     from rllabel.evaluation.harness import evaluate, format_table, parse_methods
 
-    import shutil
-
+    t_start = time.perf_counter()
+    spent: dict[str, float] = {}
     root = Path(__file__).resolve().parents[1]
     names = ["nba", "stu"] if data_root() is not None else ["synthetic-court", "synthetic-campus"]
     if data_root() is None:
@@ -208,7 +210,9 @@ def cmd_demo(args) -> None:
         if shipped.is_file():
             methods += f",rl={shipped}"
         print(f"== {name}: {methods}", file=sys.stderr)
+        t0 = time.perf_counter()
         result = evaluate(ds, "test", parse_methods(methods), str(out / name), log=lambda s: print(s, file=sys.stderr))
+        spent[f"evaluate {name}"] = time.perf_counter() - t0
         print(format_table(result))
     print(f"results in {out}/<dataset>/ (metrics.json, per_scene.csv, table.md, rollouts/)")
     from rllabel.evaluation.report import ReportOptions, build_report
@@ -218,6 +222,9 @@ def cmd_demo(args) -> None:
     report = build_report([str(out / name) for name in names], out / "report", options=opts,
                           log=lambda s: print(s, file=sys.stderr))
     print(f"report: {report['html']} (Markdown copy {report['markdown']}; built in {report['timings']['total_s']:.0f} s)")
+    spent["report"] = report["timings"]["total_s"]
+    total = time.perf_counter() - t_start
+    print("time: " + ", ".join(f"{k} {v:.0f} s" for k, v in spent.items()) + f"; total {total:.0f} s", file=sys.stderr)
 
 
 def cmd_report(args) -> None:
