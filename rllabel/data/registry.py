@@ -120,7 +120,7 @@ def _fresh(ds: Dataset) -> Dataset:
 
 @functools.lru_cache(maxsize=8)
 def _nba(path: str, stamp: tuple) -> Dataset:
-    sc = [_freeze(check_motion(s)) for s in nba.load_nba_scenes_csv(path)]
+    sc = [_freeze(check_motion(s, "court")) for s in nba.load_nba_scenes_csv(path)]
     if len(sc) != 26:
         raise DataError(f"{path}: expected the paper's 26 NBA scenes, found {len(sc)}")
     return Dataset("nba", "court", sc, fixed_splits(len(sc), NBA_TEST, NBA_VAL), source=path)
@@ -284,11 +284,12 @@ def load_path(path: str | Path) -> tuple[str, list[Trajectories]]:
     files = sorted(p for p in path.iterdir() if p.is_file()) if path.is_dir() else [path]
     if path.is_dir() and fmt == "sportvu_player_csvs":
         prefix = "pos_data_" if any(p.name.startswith("pos_data_") for p in files) else "clean_pos_data_"
-        return "court", scenes.court_scenes(nba.load_sportvu_player_csvs(path, prefix=prefix))
+        return "court", [check_motion(s, "court") for s in _nonempty(path, scenes.court_scenes(
+            nba.load_sportvu_player_csvs(path, prefix=prefix)))]
     if fmt == "sportvu_player_csvs":  # a single per-player file
         prefix = "clean_pos_data_" if path.name.startswith("clean_pos_data_") else "pos_data_"
         rec = nba._player_files_to_trajectories([path], prefix=prefix, source=str(path))
-        return "court", _nonempty(path, scenes.court_scenes(rec))
+        return "court", [check_motion(s, "court") for s in _nonempty(path, scenes.court_scenes(rec))]
     out: list[Trajectories] = []
     kind = "campus"
     for f in files:
@@ -310,7 +311,7 @@ def load_path(path: str | Path) -> tuple[str, list[Trajectories]]:
                 out.extend([sc] if sc.num_frames == scenes.SCENE_FRAMES else scenes.tile_windows(sc))
         elif ffmt == "sportvu_player_csvs":
             continue  # a per-player file among other CSVs: only meaningful as a whole folder
-    return kind, _nonempty(path, out)
+    return kind, [check_motion(s, kind) for s in _nonempty(path, out)]
 
 
 def _has_format(f: Path, fmt: str) -> bool:
@@ -323,7 +324,7 @@ def _nonempty(path: Path, sc: list[Trajectories]) -> list[Trajectories]:
     if not sc:
         raise DataError(f"{path}: holds no usable 15 s scene ({scenes.SCENE_FRAMES} frames at 25 Hz with objects, "
                         "and for court data no stoppage, teleport or line-up change inside)")
-    return [check_motion(s) for s in sc]
+    return sc
 
 
 @functools.lru_cache(maxsize=16)

@@ -84,13 +84,27 @@ MAX_SPEED_M_S = 20.0
 SportVU player at a clock correction); a sprinter reaches about 12."""
 
 
-def check_motion(traj: Trajectories) -> Trajectories:
-    """Raise :class:`DataError` if an object of a scene jumps faster than :data:`MAX_SPEED_M_S` between frames.
+COURT_HALF_EXTENT_M = (17.0, 10.5)
+"""Largest plausible |x|, |y| (m) on a basketball court (28 x 15 m; SportVU reaches a few feet out of bounds,
+at most 15.6 and 8.9 m in the real data): a swapped x / y column lands outside."""
+
+
+def check_motion(traj: Trajectories, kind: str | None = None) -> Trajectories:
+    """Raise :class:`DataError` if an object of a scene jumps faster than :data:`MAX_SPEED_M_S` between frames,
+    or (``kind='court'``) stands off the court by more than :data:`COURT_HALF_EXTENT_M` allows.
 
     Applied to the scenes a data set is made of, not to whole recordings: a raw SportVU quarter jumps at dead
     balls and clock corrections, and the scene cutter leaves those out; inside a scene a jump is bad data.
     """
     pos, pres = traj.positions, traj.present
+    if kind == "court":
+        off = (np.abs(pos) > np.array(COURT_HALF_EXTENT_M)).any(-1) & pres
+        if off.any():
+            f, j = np.argwhere(off)[0]
+            where = f" in {traj.source}" if traj.source else ""
+            raise DataError(f"position ({pos[f, j, 0]:.3g}, {pos[f, j, 1]:.3g}) m is off the court{where} at frame {f}, "
+                            f"object {traj.ids[j]}: court positions lie within +-{COURT_HALF_EXTENT_M[0]:g} x "
+                            f"+-{COURT_HALF_EXTENT_M[1]:g} m of its centre")
     both = pres[1:] & pres[:-1]
     step = np.linalg.norm(np.diff(pos, axis=0), axis=-1) / traj.dt
     fast = both & (step > MAX_SPEED_M_S)

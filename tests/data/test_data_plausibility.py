@@ -46,3 +46,12 @@ def test_a_students_file_is_recognised_from_its_content(write):
     rows = [f"0.0,{p},{0.01 * f},{p * 0.5}" for p, n in ((0, 400), (1, 390)) for f in range(n)]
     path = write("nba_named_but_students.csv", "\n".join(rows) + "\n")
     assert detect_format(path) == "rl_label_students"
+
+
+def test_a_swapped_column_off_the_court_is_refused(write):
+    rows = _scene_rows().splitlines()
+    s, p, x, y = rows[500].split(",")
+    rows[500] = ",".join([s, p, "2.0", "13.0"])  # y beyond the 7.5 m half-width (and its margin)
+    path = write("scenes.csv", "\n".join(rows) + "\n")
+    with pytest.raises(DataError, match="off the court"):
+        load_path(path)
