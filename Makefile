@@ -26,7 +26,7 @@ test: venv
 	$(PY) -m pytest -q
 
 bench: venv
-	$(VENV)/bin/rllabel bench env --dataset nba
+	mkdir -p results && $(VENV)/bin/rllabel bench all --dataset nba --json results/bench.json
 
 clean:
 	rm -rf $(VENV) .pytest_cache

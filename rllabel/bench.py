@@ -42,9 +42,21 @@ def bench_env(dataset, num_envs: int = 512, decisions: int = 100, warmup: int = 
         return labels
 
     run(warmup)
+    env.world.profile = prof = {}
     t0 = time.perf_counter()
     labels = run(decisions)
     wall = time.perf_counter() - t0
+    env.world.profile = None
+    raw = raw_mujoco_seconds(env.world, decisions)
+    rays, cross = sum(prof.pop("_rays_thread", [0.0])), sum(prof.pop("_crossings_thread", [0.0]))
+    geo = prof.get("geometry_s", 0.0)
+    ray_share = rays / max(rays + cross, 1e-12)
+    parts = {
+        "mujoco": prof.get("mujoco_s", 0.0), "occlusion_rays": geo * ray_share, "crossings": geo * (1 - ray_share),
+        "observation": prof.get("observation_s", 0.0),
+    }
+    parts["reward_and_python"] = max(prof.get("step_s", 0.0) - sum(parts.values()), 0.0)
+    parts["torchrl_wrapper"] = max(wall - prof.get("step_s", 0.0), 0.0)
     return {
         "benchmark": "env",
         "dataset": dataset.name,
@@ -55,9 +67,46 @@ def bench_env(dataset, num_envs: int = 512, decisions: int = 100, warmup: int = 
         "env_decisions_per_s": decisions * num_envs / wall,
         "physics_steps_per_s": decisions * num_envs * env.config.physics_steps_per_decision / wall,
         "label_decisions_per_s": labels / wall,
-        "cpu_count": os.cpu_count(),
+        "raw_mujoco_s": raw,
+        "env_over_raw_mujoco": wall / max(raw, 1e-12),
+        "breakdown_pct": {k: 100 * v / wall for k, v in parts.items()},
+        "cpu": cpu_model(), "cpu_count": os.cpu_count(),
         "machine": platform.machine(),
     }
+
+
+def cpu_model() -> str:
+    """The CPU's model name (from /proc/cpuinfo where there is one)."""
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.lower().startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def raw_mujoco_seconds(world, decisions: int) -> float:
+    """Wall time of ``decisions`` decisions of the same batch stepped by ``mujoco.rollout`` alone: the same
+    model, threads and state, zero motor forces, the objects held where they are (no geometry, observation
+    or reward). The environment's yardstick: the cheapest any MuJoCo-backed version of the task can be."""
+    from mujoco import rollout
+
+    from rllabel.scene.sim import CONTROL_SPEC
+
+    phys = world.physics
+    b, m = world.num_envs, world.num_slots
+    nsub = world.config.physics_steps_per_decision
+    mocap = np.asarray(phys.mocap).reshape(b, 1, -1)
+    control = np.concatenate([np.zeros((b, nsub, 2 * m)), np.repeat(mocap, nsub, 1)], -1)
+    state = phys.state.copy()
+    rollout.rollout(phys.model, phys.datas, state, control, control_spec=CONTROL_SPEC, persistent_pool=True)
+    t0 = time.perf_counter()
+    for _ in range(decisions):
+        states, _ = rollout.rollout(phys.model, phys.datas, state, control, control_spec=CONTROL_SPEC,
+                                    persistent_pool=True)
+        state = states[:, -1].copy()
+    return time.perf_counter() - t0
 
 
 def write_json(result: dict, path: str | None) -> None:
@@ -72,6 +121,9 @@ def format_env(result: dict) -> str:
         f"wall_s: {result['wall_s']:.2f}",
         f"env_decisions_per_s: {result['env_decisions_per_s']:.0f}",
         f"physics_steps_per_s: {result['physics_steps_per_s']:.0f}",
+        "breakdown of a decision (% of wall time): " + ", ".join(f"{k} {v:.1f}" for k, v in result["breakdown_pct"].items()),
+        f"raw_mujoco_s: {result['raw_mujoco_s']:.3f} (the same decisions stepped by mujoco.rollout alone)",
+        f"env_over_raw_mujoco: {result['env_over_raw_mujoco']:.2f}",
         f"label_decisions_per_s: {result['label_decisions_per_s']:.0f}",
     ])
 
@@ -255,7 +307,9 @@ def bench_policy(checkpoint=None, labels=POLICY_SWEEP, decisions: int = 100, war
             "rows": [r for r in rows if r["in_sweep"]],
             "onnx_ms_per_frame_20": ref["rl_onnx_ms"]["median"],
             "placer_frame_ms_20": ref["placer_frame_ms"]["median"],
-            "versions": _versions(), "cpu_count": os.cpu_count(), "machine": platform.machine(),
+            "reference_matmul_ms": (mm := reference_matmul_ms()),
+            "onnx_over_reference_20": ref["rl_onnx_ms"]["median"] / mm,
+            "versions": _versions(), "cpu": cpu_model(), "cpu_count": os.cpu_count(), "machine": platform.machine(),
         }
     finally:
         torch.set_num_threads(old_threads)
@@ -286,9 +340,28 @@ def format_policy(result: dict) -> str:
         "placer decision frame = the whole LabelPlacer.update of a frame with a decision (neighbour search, "
         "observation, onnxruntime, dynamics); force-published runs every physics step (5 calls per decision).",
         f"parity_max_abs_diff: {result['parity_max_abs_diff']:.3g}",
+        f"reference_matmul_ms: {result['reference_matmul_ms']:.4f} (numpy float32 512 x 512 matmul, one thread, this run)",
+        f"onnx_over_reference_20: {result['onnx_over_reference_20']:.3f}",
         f"onnx_ms_per_frame_20: {result['onnx_ms_per_frame_20']:.4f}",
     ]
     return "\n".join(lines)
+
+
+def reference_matmul_ms(size: int = 512, repeats: int = 30) -> float:
+    """Median ms of one single-thread float32 ``size`` x ``size`` matmul in numpy: the in-run yardstick that
+    makes a latency comparable across machines of different speed."""
+    from threadpoolctl import threadpool_limits
+
+    rng = np.random.default_rng(0)
+    a, b = rng.standard_normal((size, size), np.float32), rng.standard_normal((size, size), np.float32)
+    with threadpool_limits(limits=1, user_api="blas"):
+        a @ b
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            a @ b
+            times.append(time.perf_counter() - t0)
+    return float(np.median(times) * 1e3)
 
 
 def bench_train(dataset, workers=(1, 2), iterations: int = 4, num_envs: int = 64, horizon: int = 32,

@@ -52,6 +52,18 @@ def cmd_data_download(args) -> None:
 def cmd_bench(args) -> None:
     from rllabel import bench
 
+    if args.what == "all":  # make bench: the three benchmarks, each with its in-run yardstick, in one JSON
+        ds = _load(args.dataset)
+        result = {"env": bench.bench_env(ds, num_envs=args.num_envs, decisions=args.decisions, seed=args.seed)}
+        print(bench.format_env(result["env"]))
+        result["policy"] = bench.bench_policy(args.checkpoint, bench.POLICY_SWEEP if args.labels is None else
+                                              _int_list(args.labels, "--labels"), decisions=args.decisions,
+                                              seed=args.seed, log=lambda s: print(s, file=sys.stderr))
+        print(bench.format_policy(result["policy"]))
+        result["train"] = bench.bench_train(ds, [1], iterations=args.iterations, num_envs=32, seed=args.seed)
+        print(bench.format_train(result["train"]))
+        bench.write_json(result, args.json)
+        return
     if args.what == "env" and args.labels:
         result = bench.bench_env_sweep(_int_list(args.labels, "--labels"), seed=args.seed)
         bench.write_json(result, args.json)
@@ -465,7 +477,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.set_defaults(func=cmd_report)
 
     bench = sub.add_parser("bench", help="measure speed")
-    bench.add_argument("what", choices=["env", "policy", "train"])
+    bench.add_argument("what", choices=["env", "policy", "train", "all"],
+                       help="all: env, policy and train one after another, into one --json file")
     bench.add_argument("--dataset", default="nba")
     bench.add_argument("--num-envs", type=int, default=512, help="scenes stepped in one batch")
     bench.add_argument("--decisions", type=int, default=100, help="decisions to time")

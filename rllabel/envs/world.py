@@ -8,6 +8,7 @@ Each decision does one batched MuJoCo rollout and one batched geometry pass over
 from __future__ import annotations
 
 import os
+import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields, replace
 
@@ -131,6 +132,9 @@ class LabelWorld:
             self.force_action = np.zeros((b, m, 2))
         self._num_controlled = config.num_controlled
         self._cf_branch: LabelWorld | None = None
+        self.profile: dict | None = None
+        """Set to a dict to accumulate where a decision's wall time goes (``rllabel bench env``): seconds of
+        MuJoCo stepping, geometry (and, as thread time, its rays and crossings), observation and the whole step."""
         # numpy releases the GIL inside its array loops, so the geometry of separate environments runs
         # in parallel threads (measured 2.3x on the 2-core machine for the occlusion rays).
         self.nthread = max(1, min(nthread or os.cpu_count() or 1, num_envs))
@@ -339,6 +343,8 @@ class LabelWorld:
     # --- one decision ----------------------------------------------------------------------------------
     def step(self, actions: np.ndarray) -> StepResult:
         """Apply one decision's actions [B, M, 2] in [-1, 1] and advance every scene by one decision."""
+        prof = self.profile
+        t_step = time.perf_counter() if prof is not None else 0.0
         cfg = self.config
         b_all = np.arange(self.num_envs)
         nsub = cfg.physics_steps_per_decision
@@ -358,11 +364,17 @@ class LabelWorld:
         ks = self.k[:, None] + np.arange(1, nsub + 1)[None]
         pos, vel, pres, occ = self._at(b_all, ks)
         mocap = mocap_positions(pos, pres)
+        t0 = time.perf_counter() if prof is not None else 0.0
         q, v = self.physics.step(force, mocap)
+        if prof is not None:
+            prof["mujoco_s"] = prof.get("mujoco_s", 0.0) + time.perf_counter() - t0
         # Labels of absent objects sit at their anchor (they restart there when an object appears).
         q = np.where(pres[..., None], q, 0.0)
         v = np.where(pres[..., None], v, 0.0)
+        t0 = time.perf_counter() if prof is not None else 0.0
         samples = self.measure(pos, pres, q, v)
+        if prof is not None:
+            prof["geometry_s"] = prof.get("geometry_s", 0.0) + time.perf_counter() - t0
         rw = cfg.reward
         cover_any = samples.first_hit >= 0
         n_occ = cover_any.any(-1).astype(np.int64)  # covers something behind it
@@ -396,7 +408,12 @@ class LabelWorld:
             self.physics.set_labels(b_all, off, vv)
         self.last = samples
         result.done = self.decision >= self.bank.num_decisions[self.scene_of]
+        t0 = time.perf_counter() if prof is not None else 0.0
         self._observe(fresh=new if new.any() else None)
+        if prof is not None:
+            now = time.perf_counter()
+            prof["observation_s"] = prof.get("observation_s", 0.0) + now - t0
+            prof["step_s"] = prof.get("step_s", 0.0) + now - t_step
         return result
 
     def view(self, world_frame: bool = False) -> SceneView:
@@ -455,13 +472,20 @@ class LabelWorld:
         b, s, m, _ = object_pos.shape
         label_pos = np.concatenate([object_pos + offsets, np.full((b, s, m, 1), lay.label_height)], -1)
 
+        prof = self.profile
+
         def geometry(env_ids, obj, lab, pres):
             n = len(env_ids)
             cam = self.camera.take(np.repeat(env_ids, s))
             state = SceneState(lab.reshape(n * s, m, 3), obj.reshape(n * s, m, 2), pres.reshape(n * s, m))
             proj = project_state(cam, state, lay)
+            t0 = time.perf_counter()
             hits = first_hits(cam, state, lay, proj, grid=self.config.ray_grid)
+            t1 = time.perf_counter()
             cross = crossing_counts(proj.label_tan, proj.object_tan, state.present)
+            if prof is not None:  # thread time (threads overlap): only the ratio of the two is used
+                prof.setdefault("_rays_thread", []).append(t1 - t0)
+                prof.setdefault("_crossings_thread", []).append(time.perf_counter() - t1)
             return hits.reshape(n, s, m, -1), cross.reshape(n, s, m)
 
         hits, cross = self._parallel(geometry, object_pos, label_pos, present)
