@@ -433,6 +433,7 @@ def build_report(from_dirs, out_dir, runs=(), options: ReportOptions | None = No
     notes_at = len(page.html), len(page.md)
 
     t = time.perf_counter()
+    _section_verdict(page, evals)
     _section_table1(page, evals)
     _section_table2(page, evals)
     _section_metrics(page, evals)
@@ -529,6 +530,36 @@ def _section_table1(page: Page, evals: list[EvalInput]) -> None:
         page.table(["data set", "scenes", "avg max #objects", "avg speed (m/s)", "avg moving distance per scene (m)"], rows)
     else:
         page.note("No data set could be loaded, so Table 1 is left out.")
+
+
+def verdict(metrics: dict) -> str:
+    """One sentence per data set: the lowest OCC, INT and DIST, and which methods beat the tuned force on both
+    OCC and INT (the comparison that matters for a learned or planned placement)."""
+    ms = metrics["methods"]
+    best = {k: min(ms, key=lambda n: ms[n][k]) for k in ("OCC", "INT")}
+    moving = {n: v for n, v in ms.items() if n != "no"} or ms
+    best["DIST_m"] = min(moving, key=lambda n: moving[n]["DIST_m"])
+    text = (f"{metrics['dataset']} ({metrics['split']} scenes): fewest occlusions {best['OCC']} "
+            f"(OCC {ms[best['OCC']]['OCC']:.3f}), fewest crossings {best['INT']} (INT {ms[best['INT']]['INT']:.3f}), "
+            f"least extra motion among the methods that move labels {best['DIST_m']} "
+            f"(DIST {ms[best['DIST_m']]['DIST_m']:+.2f} m).")
+    if "force" in ms:
+        f = ms["force"]
+        beat = [n for n, v in ms.items() if n not in ("force", "no") and v["OCC"] < f["OCC"] and v["INT"] < f["INT"]]
+        text += (" Better than the tuned force on both OCC and INT: " + ", ".join(
+            f"{n} ({ms[n]['OCC']:.3f} / {ms[n]['INT']:.3f}, DIST {ms[n]['DIST_m']:+.2f} m)" for n in beat) + "."
+                 if beat else " No method beats the tuned force on both OCC and INT.")
+    return text
+
+
+def _section_verdict(page: Page, evals: list[EvalInput]) -> None:
+    page.h(2, "Verdict", "verdict")
+    page.p(" ".join(verdict(ev.metrics) for ev in evals))
+    cols = ("OCC", "INT", "DIST_m")
+    methods = list(dict.fromkeys(n for ev in evals for n in ev.metrics["methods"]))
+    rows = [[n] + [fmt(ev.metrics["methods"][n][c]) if n in ev.metrics["methods"] else "–"
+                   for ev in evals for c in cols] for n in methods]
+    page.table(["method"] + [f"{ev.key} {c}" for ev in evals for c in ("OCC", "INT", "DIST (m)")], rows)
 
 
 def _section_table2(page: Page, evals: list[EvalInput]) -> None:

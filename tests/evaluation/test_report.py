@@ -122,3 +122,14 @@ def test_cli_report_without_renders_and_bad_input(built, tmp_path, capsys):
     assert main(["report", "--from", str(tmp_path / "nothing"), "--out", str(tmp_path / "r2")]) == 2
     err = capsys.readouterr().err
     assert "metrics.json" in err and "Traceback" not in err
+
+
+def test_verdict_names_the_best_methods_and_who_beats_force():
+    from rllabel.evaluation.report import verdict
+
+    m = {"dataset": "nba", "split": "test", "methods": {
+        "no": {"OCC": 0.26, "INT": 0.0, "DIST_m": 0.0}, "force": {"OCC": 0.08, "INT": 0.06, "DIST_m": 4.1},
+        "authors": {"OCC": 0.07, "INT": 0.05, "DIST_m": 8.5}, "rl": {"OCC": 0.09, "INT": 0.04, "DIST_m": 3.0}}}
+    text = verdict(m)
+    assert "fewest occlusions authors" in text and "fewest crossings no" in text and "motion among the methods that move labels rl" in text
+    assert "Better than the tuned force on both OCC and INT: authors (0.070 / 0.050" in text and "rl (" not in text.split("Better")[1]
