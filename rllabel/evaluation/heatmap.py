@@ -79,6 +79,13 @@ def save_heatmap_png(hm: dict, path: str) -> None:
     ax.set_ylabel("action y")
     ax.set_title(f"scene {hm['scene']}, label {hm['label']}, decision {hm['step']}")
     fig.colorbar(im, ax=ax, label="r + gamma V(s')")
+    v, axis = np.asarray(hm["values"]), np.asarray(hm["axis"])
+    iy, ix = np.unravel_index(np.argmax(v), v.shape)
+    ax.plot(axis[ix], axis[iy], marker="*", ms=14, mec="k", mfc="w", ls="", label="best action")
+    if hm.get("policy_action") is not None:
+        pa = np.asarray(hm["policy_action"], float).ravel()
+        ax.plot(pa[0], pa[1], marker="o", ms=9, mec="w", mfc="r", ls="", label="the policy's action")
+    ax.legend(loc="lower left", fontsize=7, framealpha=0.8)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
