@@ -73,7 +73,7 @@ def save_heatmap_png(hm: dict, path: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(4.2, 3.6), dpi=120)
+    fig, ax = plt.subplots(figsize=(4.2, 3.9), dpi=120)
     im = ax.imshow(hm["values"], origin="lower", extent=[-1, 1, -1, 1], cmap="viridis")
     ax.set_xlabel("action x (velocity change / moveUnit)")
     ax.set_ylabel("action y")
@@ -85,7 +85,7 @@ def save_heatmap_png(hm: dict, path: str) -> None:
     if hm.get("policy_action") is not None:
         pa = np.asarray(hm["policy_action"], float).ravel()
         ax.plot(pa[0], pa[1], marker="o", ms=9, mec="w", mfc="r", ls="", label="the policy's action")
-    ax.legend(loc="lower left", fontsize=7, framealpha=0.8)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, fontsize=7, frameon=False)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
