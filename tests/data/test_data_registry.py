@@ -85,7 +85,10 @@ def test_data_root_env_var(monkeypatch, tmp_path):
         data_root()
     monkeypatch.delenv(ENV_VAR)
     found = data_root()
-    assert found is None or (found.is_dir() and found.name == "data" and found.parent.name == "shared")
+    from rllabel.data.download import default_dir
+
+    assert found is None or found == default_dir() or (found.is_dir() and found.name == "data"
+                                                        and found.parent.name == "shared")
 
 
 def test_public_data_hint_names_the_sources():

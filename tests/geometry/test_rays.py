@@ -26,8 +26,12 @@ from rllabel.geometry.occlusion import DEFAULT_GRID, SceneState, distinct_count,
 from rllabel.scene import names
 from rllabel.scene.build import build_scene, face_panels
 from rllabel.scene.layout import Layout
+from rllabel.data.paths import data_root
+from tests.conftest import IN_CI
 
-NBA_CSV = Path("/work/shared/data/nba/rl_label_processed/nba_full_split.csv")
+_ROOT = data_root()
+NBA_CSV = (_ROOT or Path("/nonexistent")) / "nba" / "rl_label_processed" / "nba_full_split.csv"
+"""The authors' NBA scenes where the public data is present (CI); synthetic crowds otherwise, except under CI=true."""
 ROWS_PER_PLAYER = 376
 LAYOUT = Layout()
 TOLERANCE = 0.99
@@ -56,6 +60,8 @@ def _synthetic_scene(seed: int, frames: int = 200, n: int = 10) -> np.ndarray:
 
 def _frames(scene: int, seed: int, random_offsets: bool, stride: int = 2):
     """Object positions [F, N, 2] and label offsets [F, N, 2] of a set of label-frames."""
+    if not NBA_CSV.exists() and IN_CI:
+        pytest.fail(f"{NBA_CSV} is missing (CI=true: the ray test must run on the real scenes)")
     objs = _nba_scene(scene) if NBA_CSV.exists() else _synthetic_scene(seed + scene)
     objs = objs[::stride]
     offsets = np.zeros_like(objs)
