@@ -415,8 +415,13 @@ def build_report(from_dirs, out_dir, runs=(), options: ReportOptions | None = No
     for ev in evals:  # training logs beside the checkpoints of rl methods
         for m in ev.metrics["methods"].values():
             ck = _checkpoint_path(m.get("checkpoint"), ev.folder)
-            if ck is not None and (ck.parent / "progress.csv").is_file() and ck.parent not in run_dirs:
-                run_dirs.append(ck.parent)
+            run = ck.parent if ck is not None else None
+            shipped = ck.parent / "records" / "shipped.json" if ck is not None else None
+            if shipped is not None and shipped.is_file():  # a shipped policy: its run's records
+                name = json.loads(shipped.read_text()).get(ck.name)
+                run = ck.parent / "records" / name if name else run
+            if run is not None and (run / "progress.csv").is_file() and run not in run_dirs:
+                run_dirs.append(run)
     summary = {"out": str(out), "datasets": [e.key for e in evals], "timings": {}, "pixel_vs_ray": [], "notes": notes}
 
     page = Page()
