@@ -185,14 +185,16 @@ def pool(per_scene: list[dict]) -> dict:
     out = {}
     for key in ("OCC", "OCC_labels", "OCC_objects", "OCC_own", "OCC_union", "INT", "occluded_area", "leader_length",
                 "offscreen", "readable"):
-        out[key] = float((np.array([s[key] for s in per_scene]) * frames).sum() / max(frames.sum(), 1))
+        if all(key in s for s in per_scene):  # records written before a metric existed lack it
+            out[key] = float((np.array([s[key] for s in per_scene]) * frames).sum() / max(frames.sum(), 1))
     jf = np.array([s["_jitter_frames"] for s in per_scene], float)
     out["jitter"] = float((np.array([s["jitter"] for s in per_scene]) * jf).sum() / max(jf.sum(), 1))
     labels = sum(s["_labels"] for s in per_scene)
     out["DIST_m"] = float(sum(s["_extra_m"] for s in per_scene) / max(labels, 1))
     out["DIST_pct"] = float(100 * sum(s["_extra_m"] for s in per_scene) / max(sum(s["_object_path_m"] for s in per_scene), 1e-9))
     for key in METRICS:
-        out[f"{key}_ci95"] = t_interval([s[key] for s in per_scene])
+        if all(key in s for s in per_scene):
+            out[f"{key}_ci95"] = t_interval([s[key] for s in per_scene])
     return out
 
 

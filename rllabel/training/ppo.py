@@ -396,7 +396,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                 "train/lr": lr, "train/clip": sched["clip"], "train/entropy_coef": sched["entropy"],
                 "train/log_std": float(actor_net(actor).log_std.detach().mean()), "train/explained_variance": ev,
                 **{f"train/{k}": v / max(updates, 1) for k, v in stats.items()},
-                **{f"time/{k}": round(v, 2) for k, v in timing.items()},
+                **{f"time/{k}": round(v, 4) for k, v in timing.items()},
             }
             rollout = {k: 0.0 for k in rollout}
             timing = {k: 0.0 for k in timing}

@@ -11,9 +11,9 @@ from rllabel.data.ucy import load_ethucy_txt, load_rl_label_students_csv, load_v
 from rllabel.errors import DataError
 
 
-def _nba_text(scenes=1, players=2, steps=5):
-    return "".join(f"{s},{p},{0.1 * t + p},{-0.2 * t}\n" for s in range(scenes) for p in range(players)
-                   for t in range(steps))
+def _nba_text(scenes=1, players=2, steps=5, dy=-0.2):
+    return "".join(f"{s},{p},{0.1 * t + p if steps < 100 else 0.02 * t + p - 4},{dy * t}\n" for s in range(scenes)
+                   for p in range(players) for t in range(steps))
 
 
 def _students_text(persons=2, steps=5):
@@ -124,7 +124,7 @@ def test_one_object_scene_loads(write):
     assert sc.num_objects == 1 and sc.ids == ("player_0",) and sc.present.all()
     st = load_rl_label_students_csv(write("one_student.csv", _students_text(persons=1)))
     assert st.num_objects == 1
-    ds = load_dataset(str(write("one_nba.csv", _nba_text(players=1, steps=376))))
+    ds = load_dataset(str(write("one_nba.csv", _nba_text(players=1, steps=376, dy=-0.02))))  # stays on the court
     assert len(ds.scenes) == 1 and ds.scenes[0].num_objects == 1 and ds.kind == "court"
 
 

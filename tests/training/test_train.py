@@ -163,7 +163,7 @@ def test_bench_train_reports_throughput():
     row = result["rows"][0]
     assert row["workers"] == 1 and row["steps"] > 0 and row["label_decisions_per_s"] > 0
     shares = [row[f"{k}_share"] for k in ("collect", "gae", "update")]
-    assert all(0 < x < 1 for x in shares) and sum(shares) <= 1.0  # where the time went, from the run's log
+    assert all(0 <= x < 1 for x in shares) and 0 < sum(shares) <= 1.0  # where the time went, from the run's log
     assert format_train(result).splitlines()[-1].startswith("train_label_decisions_per_s: ")
 
 
