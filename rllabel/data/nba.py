@@ -138,7 +138,8 @@ def load_nba_scenes_csv(path: str | Path) -> list[Trajectories]:
     for s in order:
         players = sorted(blocks[s])
         positions = np.stack([table[a:b, 2:4] for _, a, b in players], axis=1)
-        meta = {"file": str(path), "scene": s, "format": "nba_scenes_csv"}
+        meta = {"file": str(path), "scene": s, "format": "nba_scenes_csv",
+                "first_line": tuple(int(a) + 1 for _, a, _ in players)}  # so errors can name the file's line
         if known:
             names = tuple(paper_lineup(s)[p] for p, _, _ in players)
             ids, teams = names, tuple(TEAM_OF[n] for n in names)

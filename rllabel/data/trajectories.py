@@ -89,6 +89,14 @@ COURT_HALF_EXTENT_M = (17.0, 10.5)
 at most 15.6 and 8.9 m in the real data): a swapped x / y column lands outside."""
 
 
+def _line(traj: Trajectories, frame: int, obj: int) -> str:
+    """", line L" when the scene knows the file line of each object's first row (one row per frame)."""
+    first = traj.meta.get("first_line") if isinstance(traj.meta, dict) else None
+    if first is None or len(first) != traj.positions.shape[1] or traj.meta.get("start_frame", 0):
+        return ""
+    return f", line {first[obj] + frame}"
+
+
 def check_motion(traj: Trajectories, kind: str | None = None) -> Trajectories:
     """Raise :class:`DataError` if an object of a scene jumps faster than :data:`MAX_SPEED_M_S` between frames,
     or (``kind='court'``) stands off the court by more than :data:`COURT_HALF_EXTENT_M` allows.
@@ -102,7 +110,7 @@ def check_motion(traj: Trajectories, kind: str | None = None) -> Trajectories:
         if off.any():
             f, j = np.argwhere(off)[0]
             where = f" in {traj.source}" if traj.source else ""
-            raise DataError(f"position ({pos[f, j, 0]:.3g}, {pos[f, j, 1]:.3g}) m is off the court{where} at frame {f}, "
+            raise DataError(f"position ({pos[f, j, 0]:.3g}, {pos[f, j, 1]:.3g}) m is off the court{where}{_line(traj, f, j)} at frame {f}, "
                             f"object {traj.ids[j]}: court positions lie within +-{COURT_HALF_EXTENT_M[0]:g} x "
                             f"+-{COURT_HALF_EXTENT_M[1]:g} m of its centre")
     both = pres[1:] & pres[:-1]
@@ -111,7 +119,8 @@ def check_motion(traj: Trajectories, kind: str | None = None) -> Trajectories:
     if fast.any():
         f, j = np.argwhere(fast)[0]
         where = f" in {traj.source}" if traj.source else ""
-        raise DataError(f"implausible jump of {step[f, j] * traj.dt:.3g} m in {traj.dt:g} s ({step[f, j]:.3g} m/s){where} "
+        raise DataError(f"implausible jump of {step[f, j] * traj.dt:.3g} m in {traj.dt:g} s ({step[f, j]:.3g} m/s){where}"
+                        f"{_line(traj, f + 1, j)} "
                         f"between frames {f} and {f + 1}, object {traj.ids[j]}: objects move at most "
                         f"{MAX_SPEED_M_S:g} m/s")
     return traj
@@ -144,7 +153,7 @@ def validate(traj: Trajectories) -> None:
     far = (np.abs(pos) > MAX_EXTENT_M).any(-1) & pres
     if far.any():
         f, j = np.argwhere(far)[0]
-        raise DataError(f"implausible position ({pos[f, j, 0]:.4g}, {pos[f, j, 1]:.4g}) m{where} at frame {f}, "
+        raise DataError(f"implausible position ({pos[f, j, 0]:.4g}, {pos[f, j, 1]:.4g}) m{where}{_line(traj, f, j)} at frame {f}, "
                         f"object {name(j)}: positions must lie within {MAX_EXTENT_M:g} m of the scene's centre")
 
     if len(traj.ids) != pos.shape[1]:

@@ -31,7 +31,8 @@ def test_far_away_positions_are_refused(value):
 
 def test_a_teleport_inside_a_scene_names_file_and_object(write):
     path = write("scenes.csv", _scene_rows(jump_at=100))
-    with pytest.raises(DataError, match=r"implausible jump .*scenes.csv.* frames 99 and 100, object player_1"):
+    # player 1's rows start on line 377, so its frame 100 is line 477
+    with pytest.raises(DataError, match=r"implausible jump .*scenes.csv#scene0, line 477 between frames 99 and 100, object player_1"):
         load_path(path)
 
 
@@ -53,5 +54,5 @@ def test_a_swapped_column_off_the_court_is_refused(write):
     s, p, x, y = rows[500].split(",")
     rows[500] = ",".join([s, p, "2.0", "13.0"])  # y beyond the 7.5 m half-width (and its margin)
     path = write("scenes.csv", "\n".join(rows) + "\n")
-    with pytest.raises(DataError, match="off the court"):
+    with pytest.raises(DataError, match="off the court in .*scenes.csv#scene0, line 501 at frame 124"):
         load_path(path)
