@@ -86,7 +86,7 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
-def raw_mujoco_seconds(world, decisions: int) -> float:
+def raw_mujoco_seconds(world, decisions: int, repeats: int = 3) -> float:
     """Wall time of ``decisions`` decisions of the same batch stepped by ``mujoco.rollout`` alone: the same
     model, threads and state, zero motor forces, the objects held where they are (no geometry, observation
     or reward). The environment's yardstick: the cheapest any MuJoCo-backed version of the task can be."""
@@ -99,14 +99,17 @@ def raw_mujoco_seconds(world, decisions: int) -> float:
     nsub = world.config.physics_steps_per_decision
     mocap = np.asarray(phys.mocap).reshape(b, 1, -1)
     control = np.concatenate([np.zeros((b, nsub, 2 * m)), np.repeat(mocap, nsub, 1)], -1)
-    state = phys.state.copy()
-    rollout.rollout(phys.model, phys.datas, state, control, control_spec=CONTROL_SPEC, persistent_pool=True)
-    t0 = time.perf_counter()
-    for _ in range(decisions):
-        states, _ = rollout.rollout(phys.model, phys.datas, state, control, control_spec=CONTROL_SPEC,
-                                    persistent_pool=True)
-        state = states[:, -1].copy()
-    return time.perf_counter() - t0
+    rollout.rollout(phys.model, phys.datas, phys.state.copy(), control, control_spec=CONTROL_SPEC, persistent_pool=True)
+    best = float("inf")
+    for _ in range(repeats):  # the fastest of a few passes: a short timing is otherwise at the mercy of noise
+        state = phys.state.copy()
+        t0 = time.perf_counter()
+        for _ in range(decisions):
+            states, _ = rollout.rollout(phys.model, phys.datas, state, control, control_spec=CONTROL_SPEC,
+                                        persistent_pool=True)
+            state = states[:, -1].copy()
+        best = min(best, time.perf_counter() - t0)
+    return best
 
 
 def write_json(result: dict, path: str | None) -> None:
