@@ -13,13 +13,12 @@ import time
 
 import torch
 from torchrl.collectors import Collector
-from torchrl.objectives.value import GAE
 
 from rllabel.data import load_dataset
 from rllabel.envs import make_env
 from rllabel.models.policy import ModelConfig, dims_from_env, make_actor, make_critic
-from rllabel.training.advantages import masked_gae
-from rllabel.training.ppo import KEYS, _agent_dones
+from rllabel.training.advantages import masked_gae, torchrl_gae
+from rllabel.training.ppo import _agent_dones
 
 
 def main(argv=None) -> int:
@@ -35,8 +34,7 @@ def main(argv=None) -> int:
     env = make_env(ds, "train", num_envs=args.envs, seed=0, action_clip=cfg.action_clip)
     dims = dims_from_env(env)
     actor, critic = make_actor(*dims, cfg), make_critic(dims[0], dims[1], cfg)
-    gae = GAE(gamma=0.995, lmbda=0.95, value_network=critic, average_gae=False, deactivate_vmap=True)
-    gae.set_keys(**{k: v for k, v in KEYS.items() if k in ("advantage", "value_target", "value", "reward", "done", "terminated")})
+    gae = torchrl_gae(critic, 0.995, 0.95)
     for controlled in (3, 10):
         env.world.num_controlled = controlled
         collector = Collector(env, actor, frames_per_batch=args.envs * args.horizon, total_frames=-1,

@@ -16,6 +16,7 @@ import argparse
 import csv
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 YARDSTICKS = ("no", "force", "authors")
@@ -33,13 +34,10 @@ def yardsticks(dataset_name: str) -> dict:
     train_ids, val_ids = split_indices(ds, "train"), split_indices(ds, "val")
     out = {}
     for name in YARDSTICKS:
-        from dataclasses import replace
-
-        policy = make_policy(name, cfg, ds.name, None, ds.scenes)
+        policy = make_policy(name, cfg, ds.name, None, ds.scenes)  # run_quick resets it before each split
         method_cfg = replace(cfg, **getattr(policy, "env_overrides", {}))
         val = method_score(ds, policy, method_cfg, val_ids)
-        val["train_reward"] = method_score(ds, make_policy(name, cfg, ds.name, None, ds.scenes), method_cfg,
-                                           train_ids)["reward"]
+        val["train_reward"] = method_score(ds, policy, method_cfg, train_ids)["reward"]
         out[name] = val
         print(f"{name}: train reward {val['train_reward']:+.4f}  val OCC {val['OCC']:.3f} INT {val['INT']:.3f} "
               f"DIST {val['DIST_m']:+.2f} objective {val['objective']:.4f}", file=sys.stderr)

@@ -117,10 +117,8 @@ def _find_local(entry: dict, source: Path) -> Path | None:
     if same.is_file():
         return same
     name = Path(entry["path"]).name
-    for p in source.rglob(name if not name.endswith(".vsp") else "*.vsp"):
-        if p.is_file() and p.stat().st_size == entry["size"]:
-            return p
-    for p in source.rglob("annotation.vsp"):  # an OpenTraj clone keeps the splines under this name
+    # Splines match by size among all .vsp files: an OpenTraj clone names each one annotation.vsp.
+    for p in source.rglob("*.vsp" if name.endswith(".vsp") else name):
         if p.is_file() and p.stat().st_size == entry["size"]:
             return p
     return None

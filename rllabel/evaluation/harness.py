@@ -11,6 +11,7 @@ import csv
 import datetime as _dt
 import json
 import platform
+import shutil
 import subprocess
 import time
 from dataclasses import asdict, replace
@@ -157,8 +158,6 @@ def evaluate(dataset, split: str, methods: list[tuple[str, str, str | None]], ou
             raise RLLabelError(f"--out {out} is a file, not a folder")
         out.mkdir(parents=True, exist_ok=True)
         # A reused folder must not mix runs: the previous evaluation's own files go (nothing else is touched).
-        import shutil
-
         shutil.rmtree(out / "rollouts", ignore_errors=True)
         for name in ("metrics.json", "per_scene.csv", "table.md"):
             (out / name).unlink(missing_ok=True)

@@ -97,7 +97,8 @@ class ActorNet(nn.Module):
         else:
             self.loc.weight.data.mul_(0.01)
         self.log_std = nn.Parameter(torch.full((action_dim,), cfg.init_log_std))
-        self.max_log_std = 2.0 if cfg.head == "clipped-normal" else 1.0
+        # ML-Agents clamps log-sigma to [-20, 2]; the tanh head kept rllabel's earlier [-5, 1].
+        self.log_std_range = (-20.0, 2.0) if cfg.head == "clipped-normal" else (-5.0, 1.0)
         self.action_clip = cfg.action_clip
 
     def mean_action(self, loc: torch.Tensor) -> torch.Tensor:
@@ -106,7 +107,7 @@ class ActorNet(nn.Module):
 
     def forward(self, own, neighbours, mask):
         loc = self.loc(self.encoder(own, neighbours, mask))
-        scale = self.log_std.clamp(-20.0 if self.max_log_std == 2.0 else -5.0, self.max_log_std).exp().expand_as(loc)
+        scale = self.log_std.clamp(*self.log_std_range).exp().expand_as(loc)
         return loc, scale
 
 

@@ -19,6 +19,19 @@ from torchrl.objectives.value.functional import generalized_advantage_estimate
 
 from rllabel.models.policy import NMASK, NEIGH, NEIGH_FUTURE, OWN, OWN_FUTURE, VALUE
 
+def torchrl_gae(critic, gamma: float, lmbda: float):
+    """TorchRL's own ``GAE`` on rllabel's keys: the reference :func:`masked_gae` is checked and timed against."""
+    from torchrl.objectives.value import GAE
+
+    from rllabel.training.ppo import KEYS
+
+    # vmap over the critic has no batching rule for CPU attention kernels and falls back to a slow loop.
+    gae = GAE(gamma=gamma, lmbda=lmbda, value_network=critic, average_gae=False, deactivate_vmap=True)
+    gae.set_keys(**{k: v for k, v in KEYS.items()
+                    if k in ("advantage", "value_target", "value", "reward", "done", "terminated")})
+    return gae
+
+
 CHUNK = 16384
 """Rows per critic call (bounds the memory of the attention over a large buffer)."""
 

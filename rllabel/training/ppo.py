@@ -15,6 +15,7 @@ import json
 import math
 import os
 import signal
+import sys
 import time
 from dataclasses import asdict, replace
 from pathlib import Path
@@ -32,7 +33,7 @@ from rllabel.errors import RLLabelError
 from rllabel.evaluation.quick import run_quick
 from rllabel.evaluation.rollout import make_world
 from rllabel.models.policy import (ACTION, VALUE, LearnedPolicy, actor_net, dims_from_env, make_actor,
-                                   make_critic, policy_state)
+                                   make_critic, policy_state, read_torch_file)
 from rllabel.training.advantages import masked_gae
 from rllabel.training.config import TrainConfig, controlled_at, schedules
 
@@ -225,8 +226,6 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
     elif resume:
         if not ckpt_path.is_file():
             raise RLLabelError(f"nothing to resume in {out}: {STATE_FILE} not found")
-        from rllabel.models.policy import read_torch_file
-
         saved = read_torch_file(ckpt_path, "training checkpoint")
         if not isinstance(saved, dict) or saved.get("format") != "rllabel-train-1":
             raise RLLabelError(f"{ckpt_path} is not an rllabel training checkpoint; start a new --out")
@@ -274,7 +273,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
             raise KeyboardInterrupt
         if not cfg.residual:  # explore around the imitated policy, not away from it
             with torch.no_grad():
-                actor.module[0].module.log_std.fill_(cfg.warm_start_log_std)
+                actor_net(actor).log_std.fill_(cfg.warm_start_log_std)
         atomic_save(policy_state(actor, dims, cfg.model, dataset.name, {"train": {"step": 0, "warm_start": True},
                                                                           **policy_env(env_cfg)}),
                     out / "warm_start.pt")
@@ -300,8 +299,6 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
     bar = None
     if progress:
         from tqdm import tqdm
-
-        import sys
 
         # Not on a terminal (a log file), a bar would write one carriage-return update after another.
         bar = tqdm(total=cfg.total_steps, initial=state["step"], unit="step", unit_scale=True, dynamic_ncols=True,

@@ -5,13 +5,12 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDict
 from torchrl.collectors import Collector
-from torchrl.objectives.value import GAE
 
 from rllabel.envs.config import env_config
 from rllabel.envs.label_env import LabelPlacementEnv
 from rllabel.models.policy import ModelConfig, dims_from_env, make_actor, make_critic
-from rllabel.training.advantages import masked_gae
-from rllabel.training.ppo import KEYS, _agent_dones
+from rllabel.training.advantages import masked_gae, torchrl_gae
+from rllabel.training.ppo import _agent_dones
 from tests.conftest import enter_leave_scene, line_scene
 
 
@@ -29,8 +28,7 @@ def test_masked_gae_equals_torchrl_gae_on_controlled_agents():
     _agent_dones(data)
     assert data["next", "done"].any() and (~data["agents", "mask"] & data["agents", "mask"].any(-1, keepdim=True)).any()
     ref = data.clone()
-    gae = GAE(gamma=0.995, lmbda=0.95, value_network=critic, average_gae=False, deactivate_vmap=True)
-    gae.set_keys(**{k: v for k, v in KEYS.items() if k in ("advantage", "value_target", "value", "reward", "done", "terminated")})
+    gae = torchrl_gae(critic, 0.995, 0.95)
     with torch.no_grad():
         gae(ref)
     mine = data.clone()
