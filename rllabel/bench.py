@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 import torch
+from rllabel.profiles import NBA, profile
 
 
 def bench_env(dataset, num_envs: int = 512, decisions: int = 100, warmup: int = 5, seed: int = 0,
@@ -206,7 +207,7 @@ def bench_policy(checkpoint=None, labels=POLICY_SWEEP, decisions: int = 100, war
 
     from rllabel.baselines.force import TUNED, ForceBaseline
     from rllabel.baselines.force_published import ForcePublished
-    from rllabel.envs.world import SceneView
+    from rllabel.envs.types import SceneView
     from rllabel.export import export_onnx, torch_actions
     from rllabel.geometry.camera import Camera
     from rllabel.models.policy import ModelConfig, actor_from_state, load_checkpoint, make_actor, policy_state
@@ -240,7 +241,7 @@ def bench_policy(checkpoint=None, labels=POLICY_SWEEP, decisions: int = 100, war
         onnx_policy = OnnxPolicy(onnx_path, threads=1)
         cfg = onnx_policy.config
         trained_on = onnx_policy.metadata.get("dataset", "nba")
-        force = ForceBaseline(cfg, TUNED["stu" if trained_on == "stu" or "campus" in trained_on else "nba"])
+        force = ForceBaseline(cfg, TUNED[profile(trained_on, default=NBA).key])
         force_pub = ForcePublished(cfg.layout)
         cam = Camera.default(1)
         sweep = list(labels) + ([ONNX_REFERENCE_LABELS] if ONNX_REFERENCE_LABELS not in labels else [])
@@ -386,7 +387,7 @@ def bench_train(dataset, workers=(1, 2), iterations: int = 4, num_envs: int = 64
     rows = []
     for w in workers:
         probe = max(len(s.ids) for s in dataset.scenes)  # upper bound on labels per scene
-        cfg = train_config("stu" if dataset.kind == "campus" else "nba", seed=seed, num_envs=num_envs,
+        cfg = train_config(profile(dataset).key, seed=seed, num_envs=num_envs,
                            horizon=horizon, curriculum=((0.0, 10 ** 6),), eval_every=10 ** 9, workers=w,
                            total_steps=iterations * num_envs * horizon * probe, buffer_size=0,
                            model=ModelConfig(embed=embed, hidden=hidden))

@@ -12,6 +12,7 @@ import os
 import sys
 
 from rllabel.errors import RLLabelError
+from rllabel.profiles import profile
 
 if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
     os.environ["MUJOCO_GL"] = "egl"  # no display: render offscreen (must be set before MuJoCo is imported)
@@ -172,7 +173,7 @@ def cmd_train(args) -> None:
     }.items() if v is not None}
     if args.yaw is not None:
         overrides["yaw_range"] = (-args.yaw, args.yaw)
-    cfg = train_config("stu" if ds.kind == "campus" else "nba", args.preset, args.recipe, seed=args.seed, **overrides)
+    cfg = train_config(profile(ds).key, args.preset, args.recipe, seed=args.seed, **overrides)
     if args.embed or args.hidden:
         cfg = replace(cfg, model=replace(cfg.model, embed=args.embed or cfg.model.embed, hidden=args.hidden or cfg.model.hidden))
     if args.init_log_std is not None:

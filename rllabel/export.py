@@ -149,18 +149,24 @@ def export_metadata(dims, model_cfg, dataset: str, env_cfg, checkpoint: str) -> 
 
 
 def env_config_for_checkpoint(state: dict, dataset: str | None = None):
-    """The environment configuration a checkpoint was trained in (NBA or STU defaults).
+    """The environment configuration a checkpoint was trained in.
 
-    Checkpoints record the training data set's name only; campus-like data (``stu``, ``synthetic-campus``)
-    trains with the STU settings, everything else with the NBA settings (as ``rllabel train`` does).
-    ``dataset`` ('nba' or 'stu') overrides the guess.
+    Checkpoints written by ``rllabel train`` since the configuration travels with them hold it in full
+    (``env``). Older ones record the training data set's name only: its profile's defaults are used
+    (campus-like data trained with the STU settings, everything else with the NBA settings).
+    ``dataset`` ('nba' or 'stu') overrides the profile of an old checkpoint and must agree with a new one's.
     """
-    from rllabel.envs.config import env_config
+    from rllabel.envs.config import LabelEnvConfig, env_config
+    from rllabel.profiles import NBA, profile
 
-    name = dataset or str(state.get("dataset", "nba"))
     if dataset is not None and dataset not in ("nba", "stu"):
         raise RLLabelError(f"--dataset must be nba or stu for export, got {dataset!r}")
-    return env_config("stu" if name == "stu" or "campus" in name else "nba")
+    recorded = state.get("profile")
+    if dataset is not None and recorded and recorded != dataset:
+        raise RLLabelError(f"the checkpoint was trained under the {recorded} settings, not {dataset}")
+    if isinstance(state.get("env"), dict):
+        return LabelEnvConfig.from_dict(state["env"])
+    return env_config(dataset or profile(str(state.get("dataset", "nba")), default=NBA).key)
 
 
 def parity_check(actor, onnx_path, dims, sizes=PARITY_SIZES, seed: int = 0) -> float:

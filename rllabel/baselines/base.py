@@ -13,7 +13,7 @@ from typing import Protocol
 
 import numpy as np
 
-from rllabel.envs.world import Observation, SceneView
+from rllabel.envs.types import Observation, SceneView
 
 
 class PlacementPolicy(Protocol):

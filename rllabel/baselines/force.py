@@ -26,7 +26,7 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
-from rllabel.envs.world import SceneView
+from rllabel.envs.types import SceneView
 from rllabel.geometry.crossings import crossing_matrix
 
 

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rllabel.envs.world import SceneView
+from rllabel.envs.types import SceneView
 
 
 def bearing_deg(dx: np.ndarray, dy: np.ndarray, fn=np.tanh) -> np.ndarray:

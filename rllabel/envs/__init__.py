@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from rllabel.envs.config import LabelEnvConfig, env_config
 from rllabel.errors import RLLabelError
+from rllabel.profiles import profile
 
 SPLITS = ("train", "val", "test", "all")
 
@@ -19,7 +20,7 @@ def split_indices(dataset, split: str) -> list[int]:
 
 def config_for(dataset, preset: str = "faithful", **overrides) -> LabelEnvConfig:
     """The faithful configuration of a loaded dataset: NBA settings for courts, STU settings for campuses."""
-    return env_config("nba" if dataset.kind == "court" else "stu", preset, **overrides)
+    return env_config(profile(dataset).key, preset, **overrides)
 
 
 def make_env(dataset, split: str = "train", num_envs: int = 16, seed: int = 0, preset: str = "faithful",

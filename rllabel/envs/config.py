@@ -7,10 +7,12 @@ reward and observation setting is a field here so that ablations change a value,
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 
+from rllabel._util import from_plain, plain
 from rllabel.errors import RLLabelError
 from rllabel.geometry.occlusion import DEFAULT_GRID
+from rllabel.profiles import NBA, profile
 from rllabel.scene.layout import Layout
 
 
@@ -95,6 +97,15 @@ class LabelEnvConfig:
     def decision_dt(self) -> float:
         return self.physics_steps_per_decision * self.layout.physics_dt
 
+    def to_dict(self) -> dict:
+        """JSON-ready settings (nested dicts and lists), stored in every checkpoint and run folder."""
+        return plain(asdict(self))
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "LabelEnvConfig":
+        """The configuration :meth:`to_dict` wrote; settings added since keep their defaults."""
+        return from_plain(cls, d, "environment configuration")
+
 
 DATASET_DEFAULTS = {
     "nba": dict(square_half=1.2, move_unit=3.0, no_move_threshold=0.005, movement_penalty=0.001),
@@ -111,7 +122,7 @@ def env_config(dataset: str = "nba", preset: str = "faithful", **overrides) -> L
     """
     if preset not in PRESETS:
         raise RLLabelError(f"unknown preset {preset!r}; expected one of {', '.join(PRESETS)}")
-    d = DATASET_DEFAULTS["stu" if dataset == "stu" else "nba"]
+    d = DATASET_DEFAULTS[profile(dataset, default=NBA).key]
     reward = RewardConfig(movement_penalty=d["movement_penalty"])
     if preset == "paper-text":
         reward = replace(reward, occlusion_bonus=0.1, crossing_bonus=0.1)

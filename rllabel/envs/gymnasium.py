@@ -28,7 +28,7 @@ class SingleLabelEnv(gym.Env):
         from rllabel.evaluation.harness import make_policy
 
         self.multi = LabelPlacementParallelEnv(dataset, split, scene, config)
-        self.others = make_policy(others, self.multi.config, self.multi.dataset.name, None, self.multi.dataset.scenes)
+        self.others = make_policy(others, self.multi.config, self.multi.dataset, None, self.multi.dataset.scenes)
         if getattr(self.others, "output", "action") != "action":
             raise RLLabelError(f"method {others!r} acts every physics step; the other labels need a per-decision method "
                                "(no, force, authors, rl)")

@@ -25,6 +25,7 @@ from rllabel.errors import RLLabelError
 from rllabel.evaluation.rollout import Recording, make_world, record
 from rllabel.geometry.camera import Camera
 from rllabel.geometry.metrics import METRICS, pool, scene_metrics
+from rllabel.profiles import NBA, profile
 
 PAPER_TABLE2 = {
     "nba": {"no": (0.15, 0.0, 0.0), "force": (0.05, 0.04, 11.29), "rl": (0.04, 0.02, 7.34)},
@@ -84,13 +85,16 @@ def parse_methods(spec: str) -> list[tuple[str, str, str | None]]:
     return out
 
 
-def make_policy(kind: str, config, dataset_name: str, checkpoint: str | None = None, scenes=None):
+def make_policy(kind: str, config, dataset, checkpoint: str | None = None, scenes=None):
     """A placement policy by name (the force baseline with its committed tuned weights).
 
+    ``dataset`` is the loaded data set (or its name): its profile picks the force weights and defaults.
     ``checkpoint`` is the file of a learned method (``rl``: an rllabel checkpoint; ``authors``: an ONNX
     file, None for the data set's default); ``scenes`` are the data set's scenes, from which the authors'
     observation takes its speed scale.
     """
+    prof = profile(dataset, default=NBA)
+    dataset_name = getattr(dataset, "name", str(dataset))
     if kind == "no":
         from rllabel.baselines.no_management import NoManagement
 
@@ -102,15 +106,15 @@ def make_policy(kind: str, config, dataset_name: str, checkpoint: str | None = N
     if kind == "force":
         from rllabel.baselines.force import TUNED, ForceBaseline
 
-        return ForceBaseline(config, TUNED["stu" if dataset_name == "stu" else "nba"])
+        return ForceBaseline(config, TUNED[prof.key])
     if kind in LOOKAHEAD_METHODS:
         from rllabel.training.teacher import LookaheadPolicy
 
-        return LookaheadPolicy(dataset_name, lookahead_config(kind), kind)
+        return LookaheadPolicy(prof.key, lookahead_config(kind), kind)
     if kind == "authors":
         from rllabel.models.authors import AuthorsPolicy, resolve_model
 
-        return AuthorsPolicy(resolve_model(checkpoint, dataset_name), config, scenes or [])
+        return AuthorsPolicy(resolve_model(checkpoint, prof.key), config, scenes or [])
     if kind == "rl":
         from rllabel.models.policy import load_policy
 
@@ -165,7 +169,7 @@ def evaluate(dataset, split: str, methods: list[tuple[str, str, str | None]], ou
     rows = []
     timings = {}
     for name, kind, ckpt in methods:
-        policy = make_policy(kind, cfg, dataset.name, ckpt, dataset.scenes)
+        policy = make_policy(kind, cfg, dataset, ckpt, dataset.scenes)
         t0 = time.perf_counter()
         method_cfg = replace(cfg, **getattr(policy, "env_overrides", {}))
         world = make_world(scenes, dataset.kind, method_cfg, seed=seed)

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from rllabel.errors import RLLabelError
+from rllabel.profiles import NBA, STU, profile
 
 METRIC_LABELS = {
     "OCC": "OCC", "OCC_labels": "OCC labels", "OCC_objects": "OCC objects", "OCC_own": "OCC own", "OCC_union": "OCC union (authors' log)",
@@ -169,7 +170,8 @@ def _layout(ev: EvalInput):
 def _kind(ev: EvalInput) -> str:
     if ev.dataset is not None:
         return ev.dataset.kind
-    return "campus" if ("stu" in ev.key or "campus" in ev.key) else "court"
+    guess = STU if ("stu" in ev.key or "campus" in ev.key) else NBA  # an evaluation folder without its data set
+    return profile(str(ev.metrics.get("dataset", "")), default=guess).kind
 
 
 def _ray_grid(ev: EvalInput):

@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from rllabel.errors import RLLabelError
+from rllabel.profiles import NBA, profile
 
 MODELS_FOLDER = "authors_models"
 DEFAULT_MODELS = {
@@ -108,7 +109,7 @@ def models_folder() -> Path:
 def resolve_model(spec: str | None, dataset: str) -> Path:
     """The ONNX file for ``authors`` (the data set's default) or ``authors=FILE`` (a path or a file name)."""
     if not spec:
-        return models_folder() / DEFAULT_MODELS["stu" if dataset == "stu" else "nba"]
+        return models_folder() / DEFAULT_MODELS[profile(dataset, default=NBA).key]
     p = Path(spec).expanduser()
     if p.is_file():
         return p

@@ -245,16 +245,16 @@ class LearnedPolicy:
         return env_actions(td.get(ACTION).numpy().astype(float), self.action_clip)
 
 
-PROFILES = {"nba": "court", "synthetic-court": "court", "stu": "campus", "synthetic-campus": "campus"}
-"""The data sets whose task profile is known by name (a policy trained on one profile is refused on the other)."""
-
-
 def load_policy(path, env_config=None, name: str = "rl", dataset: str | None = None) -> LearnedPolicy:
     state = load_checkpoint(path)
     trained = str(state.get("dataset", ""))
-    if dataset in PROFILES and trained in PROFILES and PROFILES[dataset] != PROFILES[trained]:
-        raise RLLabelError(f"checkpoint {path} was trained on {trained} ({PROFILES[trained]} settings); it cannot "
-                           f"run on {dataset} ({PROFILES[dataset]} settings)")
+    from rllabel.profiles import BY_NAME
+
+    # A policy trained under one profile's settings is refused on the other's (names known without data).
+    known = str(state.get("profile") or trained)
+    if dataset in BY_NAME and known in BY_NAME and BY_NAME[dataset] != BY_NAME[known]:
+        raise RLLabelError(f"checkpoint {path} was trained on {trained} ({BY_NAME[known].kind} settings); it cannot "
+                           f"run on {dataset} ({BY_NAME[dataset].kind} settings)")
     actor, dims, model_cfg = actor_from_state(state, path)
     residual = state.get("residual_force") or None
     if env_config is not None:

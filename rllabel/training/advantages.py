@@ -17,13 +17,16 @@ import torch
 from tensordict import TensorDict
 from torchrl.objectives.value.functional import generalized_advantage_estimate
 
-from rllabel.models.policy import NMASK, NEIGH, NEIGH_FUTURE, OWN, OWN_FUTURE, VALUE
+from rllabel.models.policy import ACTION, NMASK, NEIGH, NEIGH_FUTURE, OWN, OWN_FUTURE, VALUE
+
+KEYS = dict(action=ACTION, sample_log_prob=("agents", "action_log_prob"), value=VALUE,
+            reward=("agents", "reward"), done=("agents", "done"), terminated=("agents", "terminated"),
+            advantage=("agents", "advantage"), value_target=("agents", "value_target"))
+"""Where PPO's loss and the advantage estimates read and write in rllabel's tensordicts."""
 
 def torchrl_gae(critic, gamma: float, lmbda: float):
     """TorchRL's own ``GAE`` on rllabel's keys: the reference :func:`masked_gae` is checked and timed against."""
     from torchrl.objectives.value import GAE
-
-    from rllabel.training.ppo import KEYS
 
     # vmap over the critic has no batching rule for CPU attention kernels and falls back to a slow loop.
     gae = GAE(gamma=gamma, lmbda=lmbda, value_network=critic, average_gae=False, deactivate_vmap=True)

@@ -101,6 +101,19 @@ class TrainConfig:
     workers: int = 1
     """Collector processes (TorchRL MultiSyncCollector when > 1; needs a fixed number of controlled labels)."""
 
+    def to_dict(self) -> dict:
+        """JSON-ready settings, stored in every run folder and checkpoint."""
+        from dataclasses import asdict
+
+        from rllabel._util import plain
+
+        return plain(asdict(self))
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TrainConfig":
+        """The configuration :meth:`to_dict` wrote (older runs get the settings they ran with)."""
+        return config_from_dict(d)
+
 
 LEGACY_PPO = dict(
     num_envs=64, horizon=64, buffer_size=0, minibatch=2048, clip_final=0.2, entropy_final=None, value_loss="smooth_l1",

@@ -26,20 +26,17 @@ from tensordict import TensorDict
 from torchrl.collectors import Collector
 from torchrl.objectives import ClipPPOLoss
 
-from rllabel._util import plain
 from rllabel.data.augment import augment_train_split
 from rllabel.envs import config_for, make_env, split_indices
 from rllabel.errors import RLLabelError
 from rllabel.evaluation.quick import run_quick
 from rllabel.evaluation.rollout import make_world
-from rllabel.models.policy import (ACTION, VALUE, LearnedPolicy, actor_net, dims_from_env, make_actor,
+from rllabel.models.policy import (LearnedPolicy, actor_net, dims_from_env, make_actor,
                                    make_critic, policy_state, read_torch_file)
-from rllabel.training.advantages import masked_gae
+from rllabel.training.advantages import KEYS, masked_gae
+from rllabel.profiles import profile
 from rllabel.training.config import TrainConfig, controlled_at, schedules
 
-KEYS = dict(action=ACTION, sample_log_prob=("agents", "action_log_prob"), value=VALUE,
-            reward=("agents", "reward"), done=("agents", "done"), terminated=("agents", "terminated"),
-            advantage=("agents", "advantage"), value_target=("agents", "value_target"))
 STATE_FILE = "checkpoint.pt"
 BEST_FILE = "best.pt"
 
@@ -124,9 +121,15 @@ def explained_variance(value: torch.Tensor, target: torch.Tensor) -> float:
     return float("nan") if var == 0 else 1.0 - float((target - value).var()) / var
 
 
-def policy_env(env_cfg) -> dict:
-    """The environment settings a policy checkpoint must be evaluated with (read back by ``load_policy``)."""
-    return {"residual_force": env_cfg.residual_force or "", "residual_dead_band": float(env_cfg.residual_dead_band)}
+def policy_env(env_cfg, dataset=None) -> dict:
+    """The environment a policy checkpoint was trained in: the full task configuration (``env``, read back by
+    ``rllabel export`` and the runtime), the data set's profile, and the residual settings it must be evaluated
+    with (read back by ``load_policy``)."""
+    out = {"residual_force": env_cfg.residual_force or "", "residual_dead_band": float(env_cfg.residual_dead_band),
+           "env": env_cfg.to_dict()}
+    if dataset is not None:
+        out["profile"] = profile(dataset).key
+    return out
 
 
 def run_distillation(dataset, actor, critic, env_cfg, cfg: TrainConfig, dims, out: Path, state: dict, log) -> list:
@@ -163,7 +166,7 @@ def run_distillation(dataset, actor, critic, env_cfg, cfg: TrainConfig, dims, ou
         if val["objective"] < state["best"]:
             state["best"] = val["objective"]
             atomic_save(policy_state(actor, dims, cfg.model, dataset.name, {
-                "critic": critic.state_dict(), **policy_env(env_cfg), "critic_lookahead": [],
+                "critic": critic.state_dict(), **policy_env(env_cfg, dataset), "critic_lookahead": [],
                 "train": {"step": 0, "distill_pass": p + 1, "seed": cfg.seed,
                           "wall_s": state["wall_s"] + time.perf_counter() - t0, "val": val}}), out / BEST_FILE)
         rec = {**rec, **{f"val/{k}": v for k, v in val.items()}}
@@ -190,7 +193,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
     dataset = augment_train_split(dataset, cfg.augment)
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
-    residual = ("stu" if dataset.kind == "campus" else "nba") if cfg.residual else None
+    residual = profile(dataset).key if cfg.residual else None
     if cfg.teacher_passes and not cfg.residual:
         raise RLLabelError("the look-ahead teacher corrects the force baseline: --teacher-passes needs --residual")
     if cfg.counterfactual_horizon and not cfg.residual:
@@ -243,7 +246,8 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
         env.world.rng.bit_generator.state = json.loads(saved["np_rng"])
         log(f"resumed from {ckpt_path} at step {state['step']:,} (iteration {state['iteration']})")
     with open(out / "config.json", "w") as f:
-        json.dump({"dataset": dataset.name, "train": plain(asdict(cfg)), "env": plain(asdict(env_cfg))}, f, indent=1)
+        json.dump({"dataset": dataset.name, "profile": profile(dataset).key, "train": cfg.to_dict(),
+                   "env": env_cfg.to_dict()}, f, indent=1)
 
     def save_state():
         atomic_save({
@@ -275,7 +279,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
             with torch.no_grad():
                 actor_net(actor).log_std.fill_(cfg.warm_start_log_std)
         atomic_save(policy_state(actor, dims, cfg.model, dataset.name, {"train": {"step": 0, "warm_start": True},
-                                                                          **policy_env(env_cfg)}),
+                                                                          **policy_env(env_cfg, dataset)}),
                     out / "warm_start.pt")
     if cfg.teacher_passes:
         state["distill"] = run_distillation(dataset, actor, critic, env_cfg, cfg, dims, out, state, log)
@@ -406,7 +410,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                 if val["objective"] < state["best"]:
                     state["best"] = val["objective"]
                     atomic_save(policy_state(actor, dims, cfg.model, dataset.name, {
-                        "critic": critic.state_dict(), **policy_env(env_cfg),
+                        "critic": critic.state_dict(), **policy_env(env_cfg, dataset),
                         "critic_lookahead": list(env_cfg.critic_lookahead),
                         "train": {"step": state["step"], "iteration": state["iteration"], "seed": cfg.seed,
                                   "wall_s": state["wall_s"], "val": val}}), out / BEST_FILE)

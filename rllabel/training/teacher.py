@@ -19,6 +19,7 @@ import numpy as np
 from rllabel.envs.scene_bank import SceneBank
 from rllabel.errors import RLLabelError
 from rllabel.envs.world import LabelWorld
+from rllabel.profiles import NBA, profile
 
 
 @dataclass(frozen=True)
@@ -123,7 +124,7 @@ class LookaheadPolicy:
 
     def __init__(self, dataset_name: str, config: TeacherConfig = TeacherConfig(), name: str = "lookahead"):
         self.config, self.name = config, name
-        self.env_overrides = {"residual_force": "stu" if dataset_name == "stu" else "nba"}
+        self.env_overrides = {"residual_force": profile(dataset_name, default=NBA).key}
         self.teacher: LookaheadTeacher | None = None
 
     def bind(self, world: LabelWorld) -> None:

@@ -16,6 +16,7 @@ import torch
 from rllabel.baselines.force import TUNED, ForceBaseline
 from rllabel.envs import split_indices
 from rllabel.evaluation.rollout import make_world
+from rllabel.profiles import profile
 
 
 def collect_force_demos(dataset, env_cfg, gamma: float, repeats: int = 1, seed: int = 0):
@@ -28,7 +29,7 @@ def collect_force_demos(dataset, env_cfg, gamma: float, repeats: int = 1, seed: 
         # imitating zero keeps the actor where it starts (the value regression is what is wanted).
         policy = _ZeroCorrection()
     else:
-        policy = ForceBaseline(env_cfg, TUNED["stu" if dataset.name == "stu" else "nba"])
+        policy = ForceBaseline(env_cfg, TUNED[profile(dataset).key])
     world.reset(scene_ids=np.arange(world.num_envs))
     policy.reset(world.num_envs, world.num_slots)
     own, neigh, nmask, act, rew, valid = [], [], [], [], [], []

@@ -19,6 +19,7 @@ from rllabel.errors import RLLabelError
 from rllabel.geometry.camera import Camera
 from rllabel.geometry.metrics import frame_events, scene_metrics
 from rllabel.scene.layout import Layout
+from rllabel.profiles import NBA, profile
 
 
 @dataclass
@@ -154,7 +155,7 @@ def from_eval_dir(folder, scene: int | None = None, methods: str | None = None) 
         ckpt = meta["methods"][name].get("checkpoint") if isinstance(meta["methods"][name], dict) else None
         rel = ro.get("rel_vel", np.zeros_like(off))
         tracks[name] = _track(name, obj, pres, off, rel, base["cam_pos"], base["cam_rot"], base["layout"], ckpt)
-    kind = "campus" if meta.get("dataset") == "stu" else "court"
+    kind = profile(str(meta.get("dataset", "")), default=NBA).kind
     teams, scene_meta = _scene_info(meta.get("dataset"), scene)
     return Playback(str(meta.get("dataset", "")), scene, kind, base["dt"], base["obj"], base["pres"],
                     np.asarray(base["occupant"], int), base["ids"], teams, base["cam_pos"], base["cam_rot"],
@@ -190,7 +191,7 @@ def run_live(dataset, scene: int | None = None, methods: str = "no,force") -> Pl
     cfg = config_for(dataset)
     tracks, base = {}, None
     for name, kind, ckpt in spec:
-        policy = make_policy(kind, cfg, dataset.name, ckpt, dataset.scenes)
+        policy = make_policy(kind, cfg, dataset, ckpt, dataset.scenes)
         world = make_world([dataset.scenes[scene]], dataset.kind, replace(cfg, **getattr(policy, "env_overrides", {})))
         rec = record(world, policy)
         t = int(rec.steps[0])
