@@ -59,6 +59,9 @@ class TrainConfig:
     """(fraction of training, labels controlled per scene) steps; the rest stay above their objects."""
     warm_start_steps: int = 0
     """Behaviour-cloning updates on the tuned force baseline's actions before PPO (0 = off)."""
+    init_from: str = ""
+    """A policy checkpoint (``best.pt``) whose actor, and critic where it has one, PPO starts from instead of
+    fresh weights ("" = fresh, the recipe). Its sizes must match ``model``; an ablation, not the recipe."""
     warm_start_log_std: float = -1.5
     """Policy log standard deviation (before tanh) when PPO starts from the imitated policy."""
     eval_every: int = 1

@@ -31,10 +31,10 @@ from rllabel.envs import config_for, make_env, split_indices
 from rllabel.errors import RLLabelError
 from rllabel.evaluation.quick import run_quick
 from rllabel.evaluation.rollout import make_world
-from rllabel.models.policy import (LearnedPolicy, actor_net, dims_from_env, make_actor,
-                                   make_critic, policy_state, read_torch_file)
-from rllabel.training.advantages import KEYS, masked_gae
+from rllabel.models.policy import (LearnedPolicy, ModelConfig, actor_net, dims_from_env, make_actor,
+                                   load_checkpoint, make_critic, policy_state, read_torch_file)
 from rllabel.profiles import profile
+from rllabel.training.advantages import KEYS, masked_gae
 from rllabel.training.config import TrainConfig, controlled_at, schedules
 
 STATE_FILE = "checkpoint.pt"
@@ -184,6 +184,18 @@ def run_distillation(dataset, actor, critic, env_cfg, cfg: TrainConfig, dims, ou
     return history
 
 
+def init_from_checkpoint(actor, critic, cfg: TrainConfig, dims, log=print) -> None:
+    """Load ``cfg.init_from``'s actor (and critic, where the file has one) into the fresh networks."""
+    state = load_checkpoint(cfg.init_from)
+    if list(state.get("dims", [])) != list(dims) or ModelConfig.from_dict(state.get("model", {})) != cfg.model:
+        raise RLLabelError(f"--init-from {cfg.init_from} has a different model or observation "
+                           f"({state.get('dims')}, {state.get('model')}); give the same --embed/--hidden")
+    actor.load_state_dict(state["actor"])
+    if isinstance(state.get("critic"), dict):
+        critic.load_state_dict(state["critic"])
+    log(f"PPO starts from the policy in {cfg.init_from}" + ("" if "critic" in state else " (fresh critic)"))
+
+
 def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress: bool = True,
           log=print, tensorboard: bool = True) -> dict:
     """Train a policy on ``dataset``'s train scenes; returns a summary (also written to ``summary.json``)."""
@@ -260,6 +272,8 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
             "warm_start_done": state["warm_start_done"],
         }, ckpt_path)
 
+    if cfg.init_from and not resume:
+        init_from_checkpoint(actor, critic, cfg, dims, log)
     # Behaviour-cloning updates still to do: all of them in a new run, the rest after an interrupted one.
     state["warm_start_done"] = int(saved.get("warm_start_done", cfg.warm_start_steps)) if resume and ckpt_path.is_file() else 0
     remaining = cfg.warm_start_steps - state["warm_start_done"]
