@@ -18,9 +18,8 @@ import numpy as np
 
 from rllabel.data import load_dataset
 from rllabel.envs import config_for, split_indices
-from rllabel.evaluation.harness import lookahead_config
 from rllabel.evaluation.rollout import make_world
-from rllabel.training.teacher import LookaheadTeacher
+from rllabel.experiments.lookahead import LookaheadTeacher, lookahead_config
 
 
 def main() -> None:

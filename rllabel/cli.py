@@ -503,6 +503,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    import rllabel.experiments  # noqa: F401  (registers the planners and the distillation with the core)
+
     args = build_parser().parse_args(argv)
     try:
         args.func(args)

@@ -22,8 +22,8 @@ import torch
 from rllabel.data import load_dataset
 from rllabel.data.augment import augment_train_split
 from rllabel.envs import config_for
-from rllabel.training.distill import collect_teacher_pass
-from rllabel.training.teacher import TeacherConfig
+from rllabel.experiments.distill import collect_teacher_pass
+from rllabel.experiments.lookahead import TeacherConfig
 
 
 def main() -> None:

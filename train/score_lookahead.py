@@ -18,7 +18,7 @@ from rllabel.data import load_dataset
 from rllabel.envs import config_for, split_indices
 from rllabel.evaluation.quick import run_quick
 from rllabel.evaluation.rollout import make_world
-from rllabel.training.teacher import LookaheadPolicy, TeacherConfig
+from rllabel.experiments.lookahead import LookaheadPolicy, TeacherConfig
 from rllabel.training.warm_start import _ZeroCorrection
 
 

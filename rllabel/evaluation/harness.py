@@ -34,33 +34,24 @@ PAPER_TABLE2 = {
 """The paper's Table 2 (OCC, INT, DIST m): 'force' is its plane Hedgehog Force baseline."""
 CALIBRATION_NBA = {"no": (0.255, 0.0, 0.0), "force-published": (0.048, 0.156, 11.4)}
 """The authors' geometry and Force baseline re-run on the NBA test scenes."""
-LOOKAHEAD_METHODS = {
-    "lookahead": {},
-    "lookahead-oracle": {"prediction": "recorded"},
-    "lookahead-wide": {"horizon": 10, "radii": (0.33, 1.0)},
-    "lookahead-wide-oracle": {"horizon": 10, "radii": (0.33, 1.0), "prediction": "recorded"},
-    "lookahead-lean": {"path_penalty": 2.5},
-}
-"""The look-ahead planner (rllabel.training.teacher) by method name: its TeacherConfig fields beside the
-defaults (constant-velocity prediction). 'wide' searches further and finer; '-oracle' reads the recording's
-future (a yardstick only); 'lean' prices label paths at 2.5 per metre instead of 0.5, which on the NBA
-validation scenes was the best setting that beat the tuned force baseline on OCC, INT and DIST together
-(README, Table 2 section)."""
-BUILTIN_METHODS = ("no", "force-published", "force") + tuple(LOOKAHEAD_METHODS)
+BUILTIN_METHODS = ("no", "force-published", "force")
+EXTRA_METHODS: dict = {}
+"""Methods that packages outside the core add by name (``register_method``): rllabel's experiments register
+the look-ahead planners here when ``rllabel.experiments`` is imported (the CLI does)."""
 
 
-def lookahead_config(name: str):
-    """The TeacherConfig of planner method ``name`` (a key of LOOKAHEAD_METHODS)."""
-    from rllabel.training.teacher import TeacherConfig
-
-    return TeacherConfig(**{"prediction": "constant-velocity", **LOOKAHEAD_METHODS[name]})
+def register_method(name: str, factory) -> None:
+    """Make ``name`` a method of ``--methods``: ``factory(config, profile, dataset_name)`` returns its policy."""
+    if name in BUILTIN_METHODS or name in ("authors", "rl"):
+        raise RLLabelError(f"method {name!r} is built in and cannot be replaced")
+    EXTRA_METHODS[name] = factory
 
 
 def parse_methods(spec: str) -> list[tuple[str, str, str | None]]:
     """'no,force,rl=CKPT,best=rl:CKPT' -> [(name, kind, checkpoint)]."""
     out = []
     for item in [s.strip() for s in spec.split(",") if s.strip()]:
-        if item in BUILTIN_METHODS:
+        if item in BUILTIN_METHODS or item in EXTRA_METHODS:
             out.append((item, item, None))
         elif item == "authors":
             out.append(("authors", "authors", None))
@@ -75,8 +66,10 @@ def parse_methods(spec: str) -> list[tuple[str, str, str | None]]:
             name, ckpt = item.split("=rl:", 1)
             out.append((name, "rl", ckpt))
         else:
-            raise RLLabelError(f"unknown method {item!r}; expected {', '.join(BUILTIN_METHODS)}, authors, authors=FILE.onnx, "
-                               "NAME=authors:FILE.onnx, rl=CKPT or NAME=rl:CKPT")
+            extra = "".join(f"{m}, " for m in EXTRA_METHODS)
+            hint = "" if EXTRA_METHODS else " (the look-ahead planners are experiments: import rllabel.experiments)"
+            raise RLLabelError(f"unknown method {item!r}; expected {', '.join(BUILTIN_METHODS)}, {extra}authors, "
+                               f"authors=FILE.onnx, NAME=authors:FILE.onnx, rl=CKPT or NAME=rl:CKPT{hint}")
     names = [n for n, _, _ in out]
     if len(set(names)) != len(names):
         raise RLLabelError(f"method names must be unique, got {names}")
@@ -107,10 +100,8 @@ def make_policy(kind: str, config, dataset, checkpoint: str | None = None, scene
         from rllabel.baselines.force import TUNED, ForceBaseline
 
         return ForceBaseline(config, TUNED[prof.key])
-    if kind in LOOKAHEAD_METHODS:
-        from rllabel.training.teacher import LookaheadPolicy
-
-        return LookaheadPolicy(prof.key, lookahead_config(kind), kind)
+    if kind in EXTRA_METHODS:
+        return EXTRA_METHODS[kind](config, prof, dataset_name)
     if kind == "authors":
         from rllabel.models.authors import AuthorsPolicy, resolve_model
 

@@ -86,7 +86,7 @@ class TrainConfig:
     add the mirror images and the time-reversed copies of the train scenes (``rllabel.data.augment``)."""
     teacher_passes: int = 0
     """rllabel's distillation (residual only; 0 = off): DAgger passes of the look-ahead teacher
-    (``rllabel.training.teacher``) before PPO; the actor is regressed on the teacher's corrections."""
+    (``rllabel.experiments.lookahead``) before PPO; the actor is regressed on the teacher's corrections."""
     teacher_prediction: str = "constant-velocity"
     """How the teacher predicts the objects: 'constant-velocity' (what an AR system knows) or 'recorded'
     (the recording's future, a privileged teacher)."""

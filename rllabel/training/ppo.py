@@ -109,6 +109,12 @@ def method_score(dataset, policy, env_cfg, scene_ids) -> dict:
     return out
 
 
+PRE_PPO_HOOKS: dict = {}
+"""Steps an experiment runs on the fresh actor and critic before PPO, by name (``rllabel.experiments``
+registers 'distill', the look-ahead teacher's DAgger passes); each is called as
+``hook(dataset, actor, critic, env_cfg, cfg, dims, out, state, log)`` and returns its history."""
+
+
 def faithful_config(env_cfg):
     """The paper's task for scoring: rllabel's reward variants off, the authors' fixed viewpoint."""
     return replace(env_cfg, reward=replace(env_cfg.reward, offset_path_penalty=0.0), yaw_range=(0.0, 0.0),
@@ -130,58 +136,6 @@ def policy_env(env_cfg, dataset=None) -> dict:
     if dataset is not None:
         out["profile"] = profile(dataset).key
     return out
-
-
-def run_distillation(dataset, actor, critic, env_cfg, cfg: TrainConfig, dims, out: Path, state: dict, log) -> list:
-    """The teacher's DAgger passes (``distill.py``), each followed by a validation that may write ``best.pt``.
-
-    Each finished pass is saved (``distill.pt``: weights, the aggregated data set, the history), so a run
-    killed during distillation resumes at its next pass; a run already past distillation skips it.
-    """
-    from rllabel.training.distill import distill
-    from rllabel.training.teacher import TeacherConfig
-
-    path = out / "distill.pt"
-    start = {"pass": 0, "data": None, "history": []}
-    if path.is_file():
-        saved = torch.load(path, map_location="cpu", weights_only=True)
-        if saved.get("dims") != list(dims) or saved.get("model") != asdict(cfg.model):
-            raise RLLabelError(f"{path} was written for a different model; start a new --out")
-        start = {"pass": int(saved["pass"]), "data": saved["data"], "history": json.loads(saved["history"])}
-        if start["pass"] >= cfg.teacher_passes:  # distillation finished; the weights are the run's own
-            return start["history"]
-        log(f"resuming distillation after pass {start['pass']} of {cfg.teacher_passes}")
-        actor.load_state_dict(saved["actor"])
-        critic.load_state_dict(saved["critic"])
-        state["best"] = min([state["best"]] + [h["val/objective"] for h in start["history"] if "val/objective" in h])
-    val_ids = split_indices(dataset, "val")
-    t0 = time.perf_counter()
-
-    history = list(start["history"])  # every finished pass, the saved ones first
-
-    def after_pass(p, rec, data):
-        val = validation_score(dataset, actor, env_cfg, val_ids)
-        log(f"  validation after pass {p + 1}: objective {val['objective']:.4f} (OCC {val['OCC']:.4f}, "
-            f"INT {val['INT']:.4f}, DIST {val['DIST_m']:+.2f} m)")
-        if val["objective"] < state["best"]:
-            state["best"] = val["objective"]
-            atomic_save(policy_state(actor, dims, cfg.model, dataset.name, {
-                "critic": critic.state_dict(), **policy_env(env_cfg, dataset), "critic_lookahead": [],
-                "train": {"step": 0, "distill_pass": p + 1, "seed": cfg.seed,
-                          "wall_s": state["wall_s"] + time.perf_counter() - t0, "val": val}}), out / BEST_FILE)
-        rec = {**rec, **{f"val/{k}": v for k, v in val.items()}}
-        history.append(rec)
-        atomic_save({"dims": list(dims), "model": asdict(cfg.model), "pass": p + 1, "actor": actor.state_dict(),
-                     "critic": critic.state_dict(), "data": data, "history": json.dumps(history)}, path)
-        return rec
-
-    teacher = TeacherConfig(horizon=cfg.teacher_horizon, prediction=cfg.teacher_prediction)
-    distill(dataset, actor, critic, env_cfg, teacher, cfg.teacher_passes, cfg.teacher_updates, gamma=cfg.gamma,
-            seed=cfg.seed, log=log, after_pass=after_pass, start_pass=start["pass"], data=start["data"])
-    state["wall_s"] += time.perf_counter() - t0
-    with open(out / "distill.json", "w") as f:
-        json.dump(history, f, indent=1)
-    return history
 
 
 def init_from_checkpoint(actor, critic, cfg: TrainConfig, dims, log=print) -> None:
@@ -296,7 +250,10 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                                                                           **policy_env(env_cfg, dataset)}),
                     out / "warm_start.pt")
     if cfg.teacher_passes:
-        state["distill"] = run_distillation(dataset, actor, critic, env_cfg, cfg, dims, out, state, log)
+        if "distill" not in PRE_PPO_HOOKS:
+            raise RLLabelError("--teacher-passes is rllabel's distillation experiment: import rllabel.experiments "
+                               "(the rllabel command does) to enable it")
+        state["distill"] = PRE_PPO_HOOKS["distill"](dataset, actor, critic, env_cfg, cfg, dims, out, state, log)
         save_state()
     env.world.num_controlled = controlled_at(cfg, state["step"] / max(cfg.total_steps, 1))
     collector = make_collector(dataset, env, actor, train_env_cfg, cfg)

@@ -99,3 +99,27 @@ def test_no_import_cycle_in_the_package():
         if start in reach:
             cycles.append(start)
     assert not cycles, "modules on an import cycle: " + ", ".join(cycles)
+
+
+APPLICATION = {"rllabel.cli"}
+"""The command line composes the core with the experiments; it is not part of the core."""
+
+
+def test_the_core_never_imports_the_experiments():
+    offenders = []
+    for p in PACKAGE.rglob("*.py"):
+        mod = _module(p)
+        if mod.startswith("rllabel.experiments") or mod in APPLICATION:
+            continue
+        bad = sorted(d for d in _imports(p) if d.startswith("rllabel.experiments"))
+        if bad:
+            offenders.append(f"{mod} imports {', '.join(bad)}")
+    assert not offenders, "; ".join(offenders)
+
+
+def test_the_planners_are_methods_once_the_experiments_are_imported():
+    from rllabel.evaluation.harness import parse_methods
+
+    import rllabel.experiments  # noqa: F401
+
+    assert parse_methods("force,lookahead-lean") == [("force", "force", None), ("lookahead-lean", "lookahead-lean", None)]

@@ -12,9 +12,9 @@ from rllabel.envs.config import env_config
 from rllabel.errors import RLLabelError
 from rllabel.evaluation.quick import run_quick
 from rllabel.evaluation.rollout import make_world
+from rllabel.experiments.lookahead import LookaheadPolicy, LookaheadTeacher, TeacherConfig
 from rllabel.models.policy import load_policy
 from rllabel.training.ppo import train
-from rllabel.training.teacher import LookaheadPolicy, LookaheadTeacher, TeacherConfig
 from tests.training.test_train import _tiny, crowd
 
 RESIDUAL = env_config("nba", residual_force="nba")
@@ -121,7 +121,8 @@ def test_lookahead_is_a_harness_method():
 
 
 def test_every_lookahead_method_name_builds_its_planner():
-    from rllabel.evaluation.harness import LOOKAHEAD_METHODS, make_policy
+    from rllabel.evaluation.harness import make_policy
+    from rllabel.experiments.lookahead import LOOKAHEAD_METHODS
 
     configs = {name: make_policy(name, env_config("nba"), "nba").config for name in LOOKAHEAD_METHODS}
     assert configs["lookahead"] == TeacherConfig(prediction="constant-velocity")

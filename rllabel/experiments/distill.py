@@ -10,15 +10,21 @@ the executed actions, so PPO can start from it.
 
 from __future__ import annotations
 
+import json
 import time
+from dataclasses import asdict
+from pathlib import Path
 
 import numpy as np
 import torch
 
 from rllabel.envs import split_indices
+from rllabel.errors import RLLabelError
 from rllabel.evaluation.rollout import make_world
-from rllabel.models.policy import LearnedPolicy
-from rllabel.training.teacher import LookaheadTeacher, TeacherConfig
+from rllabel.experiments.lookahead import LookaheadTeacher, TeacherConfig
+from rllabel.models.policy import LearnedPolicy, policy_state
+from rllabel.training.config import TrainConfig
+from rllabel.training.ppo import BEST_FILE, atomic_save, policy_env, validation_score
 from rllabel.training.warm_start import discounted_returns
 
 
@@ -108,4 +114,53 @@ def distill(dataset, actor, critic, env_cfg, teacher_cfg: TeacherConfig, passes:
         if after_pass is not None:
             rec = after_pass(p, rec, data) or rec
         history.append(rec)
+    return history
+
+
+def run_distillation(dataset, actor, critic, env_cfg, cfg: TrainConfig, dims, out: Path, state: dict, log) -> list:
+    """The teacher's DAgger passes (``distill.py``), each followed by a validation that may write ``best.pt``.
+
+    Each finished pass is saved (``distill.pt``: weights, the aggregated data set, the history), so a run
+    killed during distillation resumes at its next pass; a run already past distillation skips it.
+    """
+    path = out / "distill.pt"
+    start = {"pass": 0, "data": None, "history": []}
+    if path.is_file():
+        saved = torch.load(path, map_location="cpu", weights_only=True)
+        if saved.get("dims") != list(dims) or saved.get("model") != asdict(cfg.model):
+            raise RLLabelError(f"{path} was written for a different model; start a new --out")
+        start = {"pass": int(saved["pass"]), "data": saved["data"], "history": json.loads(saved["history"])}
+        if start["pass"] >= cfg.teacher_passes:  # distillation finished; the weights are the run's own
+            return start["history"]
+        log(f"resuming distillation after pass {start['pass']} of {cfg.teacher_passes}")
+        actor.load_state_dict(saved["actor"])
+        critic.load_state_dict(saved["critic"])
+        state["best"] = min([state["best"]] + [h["val/objective"] for h in start["history"] if "val/objective" in h])
+    val_ids = split_indices(dataset, "val")
+    t0 = time.perf_counter()
+
+    history = list(start["history"])  # every finished pass, the saved ones first
+
+    def after_pass(p, rec, data):
+        val = validation_score(dataset, actor, env_cfg, val_ids)
+        log(f"  validation after pass {p + 1}: objective {val['objective']:.4f} (OCC {val['OCC']:.4f}, "
+            f"INT {val['INT']:.4f}, DIST {val['DIST_m']:+.2f} m)")
+        if val["objective"] < state["best"]:
+            state["best"] = val["objective"]
+            atomic_save(policy_state(actor, dims, cfg.model, dataset.name, {
+                "critic": critic.state_dict(), **policy_env(env_cfg, dataset), "critic_lookahead": [],
+                "train": {"step": 0, "distill_pass": p + 1, "seed": cfg.seed,
+                          "wall_s": state["wall_s"] + time.perf_counter() - t0, "val": val}}), out / BEST_FILE)
+        rec = {**rec, **{f"val/{k}": v for k, v in val.items()}}
+        history.append(rec)
+        atomic_save({"dims": list(dims), "model": asdict(cfg.model), "pass": p + 1, "actor": actor.state_dict(),
+                     "critic": critic.state_dict(), "data": data, "history": json.dumps(history)}, path)
+        return rec
+
+    teacher = TeacherConfig(horizon=cfg.teacher_horizon, prediction=cfg.teacher_prediction)
+    distill(dataset, actor, critic, env_cfg, teacher, cfg.teacher_passes, cfg.teacher_updates, gamma=cfg.gamma,
+            seed=cfg.seed, log=log, after_pass=after_pass, start_pass=start["pass"], data=start["data"])
+    state["wall_s"] += time.perf_counter() - t0
+    with open(out / "distill.json", "w") as f:
+        json.dump(history, f, indent=1)
     return history

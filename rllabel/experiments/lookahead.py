@@ -17,8 +17,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from rllabel.envs.scene_bank import SceneBank
-from rllabel.errors import RLLabelError
 from rllabel.envs.world import LabelWorld
+from rllabel.errors import RLLabelError
 from rllabel.profiles import NBA, profile
 
 
@@ -137,3 +137,21 @@ class LookaheadPolicy:
         if self.teacher is None:
             raise RuntimeError("LookaheadPolicy.bind(world) must be called before it acts")
         return self.teacher.plan()[0]
+
+
+LOOKAHEAD_METHODS = {
+    "lookahead": {},
+    "lookahead-oracle": {"prediction": "recorded"},
+    "lookahead-wide": {"horizon": 10, "radii": (0.33, 1.0)},
+    "lookahead-wide-oracle": {"horizon": 10, "radii": (0.33, 1.0), "prediction": "recorded"},
+    "lookahead-lean": {"path_penalty": 2.5},
+}
+"""The look-ahead planner by method name: its TeacherConfig fields beside the defaults (constant-velocity
+prediction). 'wide' searches further and finer; '-oracle' reads the recording's future (a yardstick only);
+'lean' prices label paths at 2.5 per metre instead of 0.5, which on the NBA validation scenes was the best
+setting that beat the tuned force baseline on OCC, INT and DIST together (docs/experiments.md)."""
+
+
+def lookahead_config(name: str) -> TeacherConfig:
+    """The TeacherConfig of planner method ``name`` (a key of LOOKAHEAD_METHODS)."""
+    return TeacherConfig(**{"prediction": "constant-velocity", **LOOKAHEAD_METHODS[name]})
