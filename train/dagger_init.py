@@ -1,4 +1,9 @@
-"""Can rllabel's actor, on rllabel's observation, represent the authors' trained policy? (an ablation)
+"""A fresh rllabel actor DAggered onto a teacher policy, as a starting point for PPO (``rllabel train --init-from``).
+
+Teachers: ``authors`` (the authors' ONNX policy: an ablation, never shipped) or ``force`` (rllabel's tuned
+force baseline, rllabel's own method: a student of it may be shipped after PPO).
+
+Why, for the authors' teacher: can rllabel's actor, on rllabel's observation, represent the authors' policy?
 
 rllabel's direct PPO ends far below the authors' policy in the same environment. Two explanations compete:
 the actor's observation or network cannot express what the authors' policy does, or PPO does not find it in
@@ -13,7 +18,8 @@ The student is saved as an ordinary policy checkpoint (``best.pt``, after the la
 keep, lose or improve a good policy?). A policy cloned from the authors' is never shipped: it would carry
 their weights' behaviour.
 
-    python train/clone_authors.py --dataset nba --passes 4 --embed 32 --hidden 64 --out runs/nba-clone-authors
+    python train/dagger_init.py --teacher authors --dataset nba --passes 4 --embed 32 --hidden 64 --out runs/nba-clone-authors
+    python train/dagger_init.py --teacher force --dataset nba --passes 4 --embed 32 --hidden 64 --out runs/nba-dagger-force
 """
 
 from __future__ import annotations
@@ -27,21 +33,24 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from rllabel.baselines.force import TUNED, ForceBaseline
 from rllabel.data.registry import load_dataset
 from rllabel.envs import config_for, split_indices
 from rllabel.evaluation.rollout import make_world
+from rllabel.experiments.distill import fit
 from rllabel.models.authors import AuthorsPolicy, resolve_model
 from rllabel.models.policy import LearnedPolicy, ModelConfig, make_actor, make_critic, policy_state
-from rllabel.training.distill import fit
+from rllabel.profiles import profile
 from rllabel.training.ppo import faithful_config, method_score, policy_env
 from rllabel.training.warm_start import discounted_returns
 
 
 def collect(dataset, env_cfg, teacher, student=None, gamma=0.995, seed=0) -> dict:
-    """One pass over the train scenes: rllabel observations, the authors' actions, discounted returns."""
+    """One pass over the train scenes: rllabel observations, the teacher's actions, discounted returns."""
     ids = split_indices(dataset, "train")[:16]
     world = make_world([dataset.scenes[i] for i in ids], dataset.kind, env_cfg, seed=seed)
-    teacher.bind(world)
+    if hasattr(teacher, "bind"):
+        teacher.bind(world)
     world.reset(scene_ids=np.arange(world.num_envs))
     teacher.reset(world.num_envs, world.num_slots)
     keep = {k: [] for k in ("own", "neighbours", "neighbour_mask", "target", "valid", "reward")}
@@ -68,6 +77,7 @@ def collect(dataset, env_cfg, teacher, student=None, gamma=0.995, seed=0) -> dic
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--dataset", default="nba")
+    ap.add_argument("--teacher", choices=["authors", "force"], default="authors")
     ap.add_argument("--model", default=None, help="authors' ONNX file (default: the data set's)")
     ap.add_argument("--passes", type=int, default=4)
     ap.add_argument("--updates", type=int, default=2000, help="regression updates (batch 1024) after each pass")
@@ -83,8 +93,11 @@ def main(argv=None) -> None:
     out.mkdir(parents=True, exist_ok=True)
     dataset = load_dataset(a.dataset)
     base = config_for(dataset)
-    teacher = AuthorsPolicy(resolve_model(a.model, a.dataset), base, dataset.scenes)
-    env_cfg = replace(base, **teacher.env_overrides)
+    if a.teacher == "authors":
+        teacher = AuthorsPolicy(resolve_model(a.model, a.dataset), base, dataset.scenes)
+        env_cfg = replace(base, **teacher.env_overrides)
+    else:
+        teacher, env_cfg = ForceBaseline(base, TUNED[profile(dataset).key]), base
     score_cfg = faithful_config(env_cfg)
     probe = make_world([dataset.scenes[0]], dataset.kind, env_cfg)
     probe.reset(scene_ids=np.arange(1))
@@ -112,8 +125,9 @@ def main(argv=None) -> None:
         print(json.dumps(rec), flush=True)
         torch.save(policy_state(actor, dims, model_cfg, dataset.name, {
             "critic": critic.state_dict(), **policy_env(env_cfg),
-            "train": {"step": 0, "cloned_from": teacher.path, "pass": p + 1, "val": val}}), out / "best.pt")
-    (out / "clone.json").write_text(json.dumps(history, indent=1))
+            "train": {"step": 0, "dagger_teacher": getattr(teacher, "path", a.teacher), "pass": p + 1,
+                                           "val": val}}), out / "best.pt")
+    (out / "dagger.json").write_text(json.dumps(history, indent=1))
 
 
 if __name__ == "__main__":
