@@ -26,6 +26,7 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
+from rllabel.envs.config import DECISION_PERIOD
 from rllabel.envs.types import SceneView
 from rllabel.geometry.crossings import crossing_matrix
 
@@ -77,7 +78,7 @@ class ForceBaseline:
 
     name = "force"
     output = "action"
-    control_period = 5
+    control_period = DECISION_PERIOD
     square_half = None
 
     def __init__(self, config, weights: ForceWeights = ForceWeights()):

@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from rllabel.envs.config import DECISION_PERIOD
+
 
 class NoManagement:
     """Never moves a label: zero action, so no impulse, and the label rides along with its object."""
 
     name = "no"
     output = "action"
-    control_period = 5
+    control_period = DECISION_PERIOD
     square_half = None
 
     def reset(self, num_envs: int, num_slots: int) -> None:

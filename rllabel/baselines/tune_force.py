@@ -17,6 +17,7 @@ from rllabel.baselines.force import ForceBaseline, ForceWeights
 from rllabel.envs import config_for, split_indices
 from rllabel.evaluation.quick import run_quick
 from rllabel.evaluation.rollout import make_world
+from rllabel.geometry.metrics import objective
 
 SPACE = {
     # name: (low, high, log-uniform?)
@@ -45,7 +46,7 @@ def sample(rng: np.random.Generator, n: int) -> list[dict]:
 
 
 def objective(m: dict) -> float:
-    return m["OCC"] + m["INT"] + 0.01 * m["DIST_m"]
+    return objective(m["OCC"], m["INT"], m["DIST_m"])
 
 
 def tune(dataset, num_settings: int = 256, per_batch: int = 32, seed: int = 0, include_default: bool = True,

@@ -16,6 +16,11 @@ from rllabel.profiles import NBA, profile
 from rllabel.scene.layout import Layout
 
 
+DECISION_PERIOD = 5
+"""Physics steps of 0.02 s per decision (0.1 s; the authors' DecisionPeriod): the one home of the period every
+policy that acts through the label dynamics decides at."""
+
+
 @dataclass(frozen=True)
 class RewardConfig:
     """Reward terms; the occlusion and crossing terms are given every physics step, movement every decision."""
@@ -62,7 +67,7 @@ class LabelEnvConfig:
     """Velocity change (m/s) of a full action (the paper's maxAcc): 3 NBA, 2 STU."""
     no_move_threshold: float = 0.005
     """Action components with abs below this count as 'no move' and give no impulse (0.005 NBA, 0.001 STU)."""
-    physics_steps_per_decision: int = 5
+    physics_steps_per_decision: int = DECISION_PERIOD
     """0.1 s decisions of 0.02 s physics steps."""
     physics_steps_per_row: int = 2
     """Objects advance one 25 Hz data row every two physics steps, as in the authors' code."""

@@ -16,6 +16,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from rllabel.envs.config import DECISION_PERIOD
 from rllabel.envs.scene_bank import SceneBank
 from rllabel.envs.world import LabelWorld
 from rllabel.errors import RLLabelError
@@ -119,7 +120,7 @@ class LookaheadPolicy:
     """
 
     output = "action"
-    control_period = 5
+    control_period = DECISION_PERIOD
     square_half = None
 
     def __init__(self, dataset_name: str, config: TeacherConfig = TeacherConfig(), name: str = "lookahead"):

@@ -36,6 +36,15 @@ from rllabel.scene.layout import Layout
 
 METRICS = ("OCC", "OCC_labels", "OCC_objects", "OCC_own", "OCC_union", "INT", "DIST_m", "DIST_pct", "occluded_area",
            "jitter", "leader_length", "offscreen", "readable")
+DIST_WEIGHT = 0.01
+"""Weight of DIST (m) in the one objective every selection uses: OCC + INT + 0.01 DIST_m."""
+
+
+def objective(occ: float, inter: float, dist_m: float) -> float:
+    """OCC + INT + 0.01 DIST_m (lower is better): how force settings, checkpoints and configurations are chosen."""
+    return occ + inter + DIST_WEIGHT * dist_m
+
+
 READABLE_SECONDS = 0.5
 STILL_SPEED = 0.25
 AREA_GRID = 8

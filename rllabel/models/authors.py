@@ -39,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rllabel.envs.config import DECISION_PERIOD
 from rllabel.errors import RLLabelError
 from rllabel.profiles import NBA, profile
 
@@ -188,7 +189,7 @@ class AuthorsPolicy:
     """
 
     output = "action"
-    control_period = 5
+    control_period = DECISION_PERIOD
     square_half = None
 
     def __init__(self, path, config, scenes, name: str = "authors"):

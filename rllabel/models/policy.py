@@ -21,6 +21,7 @@ from torch import nn
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import IndependentNormal, ProbabilisticActor, TanhNormal, ValueOperator
 
+from rllabel.envs.config import DECISION_PERIOD
 from rllabel.errors import RLLabelError
 from rllabel.models.encoder import NeighbourEncoder
 
@@ -214,7 +215,7 @@ class LearnedPolicy:
     """A trained actor as a placement method for the evaluation harness (deterministic actions)."""
 
     output = "action"
-    control_period = 5
+    control_period = DECISION_PERIOD
     square_half = None
 
     def __init__(self, actor, name: str = "rl", residual_force: str | None = None, residual_dead_band: float = 0.0,

@@ -31,6 +31,7 @@ from rllabel.envs import config_for, make_env, split_indices
 from rllabel.errors import RLLabelError
 from rllabel.evaluation.quick import run_quick
 from rllabel.evaluation.rollout import make_world
+from rllabel.geometry.metrics import objective
 from rllabel.models.policy import (LearnedPolicy, ModelConfig, actor_net, dims_from_env, make_actor,
                                    load_checkpoint, make_critic, policy_state, read_torch_file)
 from rllabel.profiles import profile
@@ -104,7 +105,7 @@ def method_score(dataset, policy, env_cfg, scene_ids) -> dict:
     out = {"OCC": float((m["OCC"] * m["label_frames"]).sum() / frames),
            "INT": float((m["INT"] * m["label_frames"]).sum() / frames),
            "DIST_m": float(m["extra_m"].sum() / m["labels"].sum())}
-    out["objective"] = out["OCC"] + out["INT"] + 0.01 * out["DIST_m"]
+    out["objective"] = objective(out["OCC"], out["INT"], out["DIST_m"])
     out["reward"] = float(m["reward"].sum() / max(m["decisions"].sum(), 1))
     return out
 

@@ -15,6 +15,7 @@ import torch
 
 from rllabel.baselines.force import TUNED, ForceBaseline
 from rllabel.envs import split_indices
+from rllabel.envs.config import DECISION_PERIOD
 from rllabel.evaluation.rollout import make_world
 from rllabel.profiles import profile
 
@@ -70,7 +71,7 @@ def discounted_returns(rew: np.ndarray, valid: np.ndarray, gamma: float) -> np.n
 
 
 class _ZeroCorrection:
-    output, control_period, square_half, name = "action", 5, None, "zero-correction"
+    output, control_period, square_half, name = "action", DECISION_PERIOD, None, "zero-correction"
 
     def reset(self, num_envs: int, num_slots: int) -> None:
         pass

@@ -143,9 +143,10 @@ def from_eval_dir(folder, scene: int | None = None, methods: str | None = None) 
         if obj.ndim != 3 or obj.shape[-1] != 2 or off.shape != obj.shape or pres.shape != obj.shape[:2]:
             raise RLLabelError(f"{path} has inconsistent shapes: object_pos {obj.shape}, offsets {off.shape}")
         if base is None:
-            w, h = (float(v) for v in ro.get("panel_size", (0.9, 0.5)))
-            layout = replace(Layout(), panel_width=w, panel_height=h,
-                             square_half=float(ro.get("square_half", Layout().square_half)))
+            default = Layout()  # the panel's one home; a rollout records the sizes it was played with
+            w, h = (float(v) for v in ro.get("panel_size", (default.panel_width, default.panel_height)))
+            layout = replace(default, panel_width=w, panel_height=h,
+                             square_half=float(ro.get("square_half", default.square_half)))
             base = dict(obj=obj, pres=pres, occupant=ro.get("occupant", np.zeros(pres.shape, int)),
                         ids=tuple(str(i) for i in ro.get("ids", np.arange(obj.shape[1]))),
                         cam_pos=ro["cam_pos"].reshape(3), cam_rot=ro["cam_rot"].reshape(3, 3),
