@@ -163,7 +163,7 @@ def cmd_train(args) -> None:
         "epochs": args.epochs, "lr": args.lr, "buffer_size": args.buffer_size,
         "clip_value": False if args.no_value_clip else None, "residual": True if args.residual else None,
         "curriculum": ((0.0, 10 ** 6),) if args.no_curriculum else None, "workers": args.workers,
-        "threads": args.threads, "init_from": args.init_from, "offset_path_penalty": args.offset_path_penalty,
+        "threads": args.threads, "init_from": args.init_from, "initial_offset": args.initial_offset, "offset_path_penalty": args.offset_path_penalty,
         "teacher_passes": args.teacher_passes, "teacher_prediction": args.teacher,
         "teacher_horizon": args.teacher_horizon, "teacher_updates": args.teacher_updates,
         "residual_dead_band": args.dead_band, "counterfactual_horizon": args.counterfactual_horizon,
@@ -431,6 +431,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "(validation and test scenes are never augmented)")
     tr.add_argument("--init-from", default=None, metavar="CHECKPOINT",
                     help="start PPO from this policy checkpoint's actor (and critic) instead of fresh weights")
+    tr.add_argument("--initial-offset", type=float, default=None, metavar="F",
+                    help="rllabel's exploring starts: training episodes start every label at a random offset within "
+                         "F x the label square (0 = above its object, the paper's)")
     tr.add_argument("--init-log-std", type=float, default=None, help="initial policy log std (authors: 0)")
     tr.add_argument("--no-curriculum", action="store_true", help="control every label from the start")
     tr.add_argument("--workers", type=int, default=None, help="collector processes (TorchRL MultiSyncCollector)")

@@ -85,6 +85,10 @@ class LabelEnvConfig:
     """rllabel's asymmetric critic (not the paper's; () = off): seconds ahead at which the critic, and only
     the critic, also sees where each label's object and its neighbours' objects will be (the recorded
     trajectories are known in training; an AR system would not know them, so the actor never sees this)."""
+    initial_offset: float = 0.0
+    """rllabel's exploring starts (training only; 0 = the paper's start, every label above its object): each
+    episode's labels start at a uniformly random offset within this fraction of the label square, so PPO
+    sees far placements from the first update on."""
     residual_force: str | None = None
     """rllabel's residual variant (not the paper's): 'nba' or 'stu' makes every action a correction added
     to that data set's tuned force baseline, whose proposal is appended to each label's own observation.

@@ -171,7 +171,10 @@ class LabelWorld:
         self.camera.rot[env_ids] = head_rotation(yaw, pitch)
         self.rank[env_ids] = np.argsort(self.rng.random((env_ids.size, self.num_slots)), axis=1).argsort(axis=1)
         pos, vel, pres, _ = self._at(env_ids, self.k[env_ids])
-        self.physics.set_labels(env_ids)
+        start = None
+        if cfg.initial_offset > 0:  # exploring starts (training only)
+            start = self.rng.uniform(-1.0, 1.0, (env_ids.size, self.num_slots, 2)) * cfg.initial_offset * cfg.layout.square_half
+        self.physics.set_labels(env_ids, start)
         self.physics.set_mocap(env_ids, pos, pres)
         return self._observe(fresh=env_ids, advance=False)
 

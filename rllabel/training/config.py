@@ -59,6 +59,9 @@ class TrainConfig:
     """(fraction of training, labels controlled per scene) steps; the rest stay above their objects."""
     warm_start_steps: int = 0
     """Behaviour-cloning updates on the tuned force baseline's actions before PPO (0 = off)."""
+    initial_offset: float = 0.0
+    """rllabel's exploring starts for the training scenes (0 = the paper's; see LabelEnvConfig.initial_offset);
+    validation and scoring always start above the objects."""
     init_from: str = ""
     """A policy checkpoint (``best.pt``) whose actor, and critic where it has one, PPO starts from instead of
     fresh weights ("" = fresh, the recipe). Its sizes must match ``model``; an ablation, not the recipe."""

@@ -119,7 +119,7 @@ registers 'distill', the look-ahead teacher's DAgger passes); each is called as
 def faithful_config(env_cfg):
     """The paper's task for scoring: rllabel's reward variants off, the authors' fixed viewpoint."""
     return replace(env_cfg, reward=replace(env_cfg.reward, offset_path_penalty=0.0), yaw_range=(0.0, 0.0),
-                   pitch_range=(45.0, 45.0), counterfactual_horizon=0)
+                   pitch_range=(45.0, 45.0), counterfactual_horizon=0, initial_offset=0.0)
 
 
 def explained_variance(value: torch.Tensor, target: torch.Tensor) -> float:
@@ -173,7 +173,8 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
     if cfg.critic_lookahead:
         env_cfg = replace(env_cfg, critic_lookahead=tuple(cfg.critic_lookahead))
     # Only the training environment replays counterfactuals; validation and distillation never need them.
-    train_env_cfg = replace(env_cfg, counterfactual_horizon=cfg.counterfactual_horizon)
+    train_env_cfg = replace(env_cfg, counterfactual_horizon=cfg.counterfactual_horizon,
+                            initial_offset=cfg.initial_offset)
     val_ids = split_indices(dataset, "val")
     env = make_env(dataset, "train", num_envs=cfg.num_envs, seed=cfg.seed, config=train_env_cfg,
                    action_clip=cfg.model.action_clip)
