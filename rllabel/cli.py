@@ -160,7 +160,7 @@ def cmd_train(args) -> None:
     overrides = {k: v for k, v in {
         "total_steps": args.total_steps, "num_envs": args.num_envs, "horizon": args.horizon,
         "warm_start_steps": args.warm_start, "eval_every": args.eval_every, "minibatch": args.minibatch,
-        "epochs": args.epochs, "lr": args.lr, "buffer_size": args.buffer_size,
+        "epochs": args.epochs, "lr": args.lr, "gamma": args.gamma, "lmbda": args.lmbda, "buffer_size": args.buffer_size,
         "clip_value": False if args.no_value_clip else None, "residual": True if args.residual else None,
         "curriculum": ((0.0, 10 ** 6),) if args.no_curriculum else None, "workers": args.workers,
         "threads": args.threads, "init_from": args.init_from, "initial_offset": args.initial_offset, "offset_path_penalty": args.offset_path_penalty,
@@ -401,6 +401,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--minibatch", type=int, default=None)
     tr.add_argument("--epochs", type=int, default=None)
     tr.add_argument("--lr", type=float, default=None)
+    tr.add_argument("--gamma", type=float, default=None, help="discount per decision (authors: 0.995)")
+    tr.add_argument("--lmbda", type=float, default=None, help="GAE lambda (authors: 0.95)")
     tr.add_argument("--eval-every", type=int, default=None)
     tr.add_argument("--embed", type=int, default=None, help="encoder embedding width (authors: 128)")
     tr.add_argument("--hidden", type=int, default=None, help="MLP width (authors: 256)")
