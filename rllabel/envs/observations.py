@@ -129,8 +129,8 @@ def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, objec
     gathered = np.take(cand.reshape(b * 2 * n, NEIGHBOUR_DIM), flat, axis=0).reshape(order.shape + (NEIGHBOUR_DIM,))
     rel = np.concatenate([np.zeros((b, n, 1)), p_l, v_l, zeros3, p_l], -1)[:, :, None, :]
     neigh = gathered - rel
-    neigh[..., 10:13] *= 1.0 - gathered[..., :1]  # objects have no leader end
-    neigh *= mask[..., None]
+    neigh[..., 10:13][gathered[..., 0] > 0.5] = 0.0  # objects have no leader end
+    neigh[~mask] = 0.0  # empty slots (assignment: cheaper than multiplying by the mask)
     if kk < k:  # fewer candidates than slots: pad
         neigh = np.concatenate([neigh, np.zeros((b, n, k - kk, NEIGHBOUR_DIM))], 2)
         mask = np.concatenate([mask, np.zeros((b, n, k - kk), bool)], 2)
