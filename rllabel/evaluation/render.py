@@ -40,6 +40,10 @@ from rllabel.scene.layout import Layout
 
 LEADER_WIDTH = 0.04
 """Leader-line radius (m) in pictures only, so that lines stay visible at modest resolutions."""
+OCCLUDING_RGBA = (0.86, 0.12, 0.12, 0.9)
+"""A panel whose occlusion rays hit another label or player (the viewer's red)."""
+CROSSING_RGBA = (0.86, 0.12, 0.12, 1.0)
+"""A leader line that crosses another one."""
 _GEOM = int(mujoco.mjtObj.mjOBJ_GEOM)
 
 
@@ -140,15 +144,54 @@ class RolloutRenderer:
         mujoco.mj_forward(self.model, d)
         face_panels(d, idx, np.asarray(rollout["cam_pos"], float), self.layout.panel_facing, cam_rot)
 
-    def picture(self, rollout: dict, t: int, width: int, height: int) -> np.ndarray:
-        """RGB frame [H, W, 3] uint8: floor, players, label panels and leader lines."""
+    def picture(self, rollout: dict, t: int, width: int, height: int, highlight: bool = False,
+                grid=None) -> np.ndarray:
+        """RGB frame [H, W, 3] uint8: floor, players, label panels and leader lines.
+
+        ``highlight`` colours, as the viewer does, the panels that occlude or are occluded (the harness's rays,
+        ``grid``) and the leader lines that cross another one red, so a still shows what the metrics count.
+        """
         t0 = time.perf_counter()
         self.pose(rollout, t)
+        restore = self._highlight(rollout, t, grid) if highlight else None
         r = self.renderer(width, height)
         r.update_scene(self.data, camera=self.index.camera)
         img = r.render().copy()
+        if restore is not None:
+            restore()
         self.timer.add(f"picture {width}x{height}", time.perf_counter() - t0)
         return img
+
+    def _highlight(self, rollout: dict, t: int, grid):
+        """Recolour occluding panels and crossing leader lines of step ``t``; returns the undo."""
+        from rllabel.geometry.crossings import crossing_counts
+        from rllabel.geometry.occlusion import DEFAULT_GRID, project_state
+
+        rr = ray_occlusion(rollout, [t], self.layout, grid or DEFAULT_GRID)
+        occluding = np.nan_to_num(rr["occ"][0]) > 0
+        obj = np.asarray(rollout["object_pos"][t], float)[None]
+        pres = np.asarray(rollout["present"][t], bool)[None]
+        label = np.concatenate([obj + np.asarray(rollout["offsets"][t], float)[None],
+                                np.full(pres.shape + (1,), self.layout.label_height)], -1)
+        cam = Camera(np.asarray(rollout["cam_pos"], float)[None], np.asarray(rollout["cam_rot"], float)[None])
+        proj = project_state(cam, SceneState(label, np.nan_to_num(obj), pres), self.layout)
+        crossing = crossing_counts(proj.label_tan, proj.object_tan, pres)[0] > 0
+        m, panels = self.model, self.index.panels
+        tendons = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TENDON, names.leader_line(i))
+                            for i in range(self.num_objects)])
+        saved = (m.geom_matid[panels].copy(), m.geom_rgba[panels].copy(), m.tendon_matid[tendons].copy(),
+                 m.tendon_rgba[tendons].copy())
+        for i in np.flatnonzero(occluding & pres[0]):
+            m.geom_matid[panels[i]] = -1
+            m.geom_rgba[panels[i]] = OCCLUDING_RGBA
+        for i in np.flatnonzero(crossing & pres[0]):
+            m.tendon_matid[tendons[i]] = -1
+            m.tendon_rgba[tendons[i]] = CROSSING_RGBA
+
+        def undo():
+            m.geom_matid[panels], m.geom_rgba[panels], m.tendon_matid[tendons], m.tendon_rgba[tendons] = saved
+
+        return undo
 
     def _segment(self, r, option) -> np.ndarray:
         r.update_scene(self.data, camera=self.index.camera, scene_option=option)

@@ -831,7 +831,7 @@ def _render_all(jobs, img: Path, opt: ReportOptions, summary: dict) -> dict:
                     dt = float(ro["dt"])
                     for s in pick:
                         fname = f"frame_{_safe(ev.key)}_{_safe(name)}_{scene}_{int(s):04d}.jpg"
-                        save_jpeg(pic.picture(ro, int(s), *opt.strip_size), img / fname)
+                        save_jpeg(pic.picture(ro, int(s), *opt.strip_size, highlight=True, grid=grid), img / fname)
                         strip.append(f"img/{fname}")
                         captions.append(f"t = {s * dt:.1f} s")
                         bar.update(1)
@@ -841,7 +841,7 @@ def _render_all(jobs, img: Path, opt: ReportOptions, summary: dict) -> dict:
                     steps = np.arange(start, steps_total, opt.gif_stride)[:opt.gif_frames]
                     frames = []
                     for s in steps:
-                        frames.append(pic.picture(ro, int(s), *opt.gif_size))
+                        frames.append(pic.picture(ro, int(s), *opt.gif_size, highlight=True, grid=grid))
                         bar.update(1)
                     bar.update(max(opt.gif_frames - len(steps), 0))
                     fname = f"clip_{_safe(ev.key)}_{_safe(name)}_{scene}.gif"
