@@ -18,6 +18,14 @@
     <geom name="floor" type="plane" pos="0.33 0.62 0" size="16 9 0.1" material="court" contype="0" conaffinity="0"/>
     <geom name="centre_line" type="box" pos="0.33 0.62 0.001" size="0.03 7.62 0.001" material="court_line" contype="0" conaffinity="0"/>
     <geom name="centre_circle" type="cylinder" pos="0.33 0.62 0.0005" size="1.83 0.0005" rgba="0.70 0.50 0.30 1" contype="0" conaffinity="0"/>
+    <!-- Court markings (visual only, no contacts): sidelines and baselines of the 28.65 x 15.24 m court, and the
+         two keys (4.88 m wide, 5.79 m deep from each baseline). -->
+    <geom name="sideline_near" type="box" pos="0.33 -7.0 0.001" size="14.325 0.03 0.001" material="court_line" contype="0" conaffinity="0"/>
+    <geom name="sideline_far" type="box" pos="0.33 8.24 0.001" size="14.325 0.03 0.001" material="court_line" contype="0" conaffinity="0"/>
+    <geom name="baseline_left" type="box" pos="-14.0 0.62 0.001" size="0.03 7.62 0.001" material="court_line" contype="0" conaffinity="0"/>
+    <geom name="baseline_right" type="box" pos="14.65 0.62 0.001" size="0.03 7.62 0.001" material="court_line" contype="0" conaffinity="0"/>
+    <geom name="key_left" type="box" pos="-11.105 0.62 0.0004" size="2.895 2.44 0.0004" rgba="0.70 0.50 0.30 1" contype="0" conaffinity="0"/>
+    <geom name="key_right" type="box" pos="11.755 0.62 0.0004" size="2.895 2.44 0.0004" rgba="0.70 0.50 0.30 1" contype="0" conaffinity="0"/>
     <camera name="viewer" pos="0 -12 11" xyaxes="1 0 0 0 0.70710678 0.70710678" fovy="60"/>
   </worldbody>
 </mujoco>

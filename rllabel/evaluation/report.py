@@ -235,7 +235,8 @@ def plot_per_scene(ev: EvalInput, path: Path) -> bool:
         for k, vals in enumerate(data):
             ax.scatter(k + 1 + rng.uniform(-0.12, 0.12, len(vals)), vals, s=12, alpha=0.7, zorder=3)
         ax.set_title(METRIC_LABELS.get(key, key), fontsize=10)
-        ax.set_xticks(range(1, len(methods) + 1), methods, rotation=20, fontsize=8)
+        # Slanted, right-aligned names so that five or more methods do not overlap under their boxes.
+        ax.set_xticks(range(1, len(methods) + 1), methods, rotation=35, ha="right", rotation_mode="anchor", fontsize=8)
         ax.tick_params(axis="y", labelsize=8)
     fig.suptitle(f"{ev.key}: per-scene values ({len(ev.metrics.get('scenes', []))} scenes)", fontsize=11)
     fig.tight_layout()

@@ -35,6 +35,28 @@ DISPLAY_FPS = 20.0
 FLOOR = {"court": ((28.65, 15.24), (0.33, 0.62), (196, 152, 100)), "campus": ((32.0, 18.0), (0.0, 0.0), (170, 170, 165))}
 
 
+def court_markings() -> np.ndarray:
+    """Line segments [S, 2, 3] of the NBA court as the MJCF scene draws it (assets/mjcf/court.xml): sidelines,
+    baselines, the centre line and circle (1.83 m) and the two keys (4.88 m wide, 5.79 m deep)."""
+    (w, h), (cx, cy), _ = FLOOR["court"]
+    x0, x1, y0, y1 = cx - w / 2, cx + w / 2, cy - h / 2, cy + h / 2
+
+    def rect(a, b, c, d):
+        return [((a, c), (b, c)), ((b, c), (b, d)), ((b, d), (a, d)), ((a, d), (a, c))]
+
+    segs = rect(x0, x1, y0, y1) + [((cx, y0), (cx, y1))]
+    segs += rect(x0, x0 + 5.79, cy - 2.44, cy + 2.44) + rect(x1 - 5.79, x1, cy - 2.44, cy + 2.44)
+    t = np.linspace(0, 2 * np.pi, 49)
+    ring = np.stack([cx + 1.83 * np.cos(t), cy + 1.83 * np.sin(t)], -1)
+    segs += [(tuple(ring[i]), tuple(ring[i + 1])) for i in range(48)]
+    out = np.zeros((len(segs), 2, 3))
+    out[:, :, :2] = np.asarray(segs, float)
+    out[:, :, 2] = 0.015
+    return out
+
+
+
+
 def _quat(right, up, normal) -> np.ndarray:
     """Quaternions (wxyz) [..., 4] of frames whose local x, y, z are ``right``, ``up``, ``normal``."""
     from viser import transforms as tf
@@ -100,6 +122,8 @@ class LabelViewer:
         scene.add_box("/floor", colour, (fw, fh, 0.02), position=(fx, fy, -0.011), cast_shadow=False)
         scene.add_grid("/floor/grid", fw, fh, cell_size=1.0, section_size=5.0, position=(0, 0, 0.012),
                        shadow_opacity=0.0)
+        if pb.kind == "court":
+            scene.add_line_segments("/floor/markings", court_markings(), (250, 250, 250), thickness=0.05)
         lay = pb.layout
         bw, bd, bh = lay.object_box
         self.object_nodes, self.object_text = [], []

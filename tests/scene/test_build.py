@@ -16,7 +16,7 @@ from rllabel.scene.build import PARKED_Z, build_scene
 from rllabel.scene.layout import Layout
 from rllabel.scene.sim import LabelPhysics, mocap_positions
 
-FLOOR_GEOMS = {"court": 3, "campus": 1}  # court: floor, centre line, centre circle
+FLOOR_GEOMS = {"court": 9, "campus": 1}  # court: floor, centre line and circle, 4 boundary lines, 2 keys
 LAYOUT = Layout()
 DT = LAYOUT.physics_dt
 DECAY = 1.0 + DT * LAYOUT.drag / LAYOUT.label_mass  # MuJoCo's Euler integrates joint damping implicitly
