@@ -393,12 +393,18 @@ def bench_train(dataset, workers=(1, 2), iterations: int = 4, num_envs: int = 64
                            model=ModelConfig(embed=embed, hidden=hidden))
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
-            summary = train(dataset, cfg, tmp, progress=False, tensorboard=False, log=lambda s: None)
+            summary = train(dataset, cfg, tmp, progress=False, tensorboard=False, log=lambda s: None,
+                            profile_env=True)
             wall = time.perf_counter() - t0
             import csv
 
             log = list(csv.DictReader(open(Path(tmp) / "progress.csv")))
         split = {k: sum(float(r[f"time/{k}"]) for r in log) for k in ("collect_s", "gae_s", "update_s")}
+        if w <= 1:  # collection = the simulation's step (its observation part apart) + the actor's inference
+            env_step = sum(float(r["time/env_step_s"]) for r in log)
+            split["observation_s"] = sum(float(r["time/observation_s"]) for r in log)
+            split["simulation_s"] = env_step - split["observation_s"]
+            split["inference_s"] = max(split["collect_s"] - env_step, 0.0)
         rows.append({"workers": w, "steps": summary["steps"], "iterations": summary["iterations"],
                      "wall_s": wall, "label_decisions_per_s": summary["steps"] / wall,
                      **split, **{f"{k[:-2]}_share": v / wall for k, v in split.items()}})
@@ -409,11 +415,14 @@ def bench_train(dataset, workers=(1, 2), iterations: int = 4, num_envs: int = 64
 def format_train(result: dict) -> str:
     lines = [f"dataset: {result['dataset']}  envs: {result['num_envs']}  horizon: {result['horizon']}  "
              f"network: {result['model']['embed']}/{result['model']['hidden']}",
-             "| collector workers | agent-steps | wall (s) | label-decisions/s | collection | GAE | PPO updates |",
+             "| collector workers | agent-steps | wall (s) | label-decisions/s | collection (simulation / observation "
+             "/ inference) | GAE | PPO updates |",
              "|---|---|---|---|---|---|---|"]
     for r in result["rows"]:
+        parts = (f" ({r['simulation_share']:.0%} / {r['observation_share']:.0%} / {r['inference_share']:.0%})"
+                 if "inference_share" in r else "")
         lines.append(f"| {r['workers']} | {r['steps']:,} | {r['wall_s']:.1f} | {r['label_decisions_per_s']:.0f} | "
-                     f"{r['collect_share']:.0%} | {r['gae_share']:.0%} | {r['update_share']:.0%} |")
+                     f"{r['collect_share']:.0%}{parts} | {r['gae_share']:.0%} | {r['update_share']:.0%} |")
     last = result["rows"][-1]
     lines.append(f"train_label_decisions_per_s: {last['label_decisions_per_s']:.0f}")
     return "\n".join(lines)

@@ -152,8 +152,13 @@ def init_from_checkpoint(actor, critic, cfg: TrainConfig, dims, log=print) -> No
 
 
 def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress: bool = True,
-          log=print, tensorboard: bool = True) -> dict:
-    """Train a policy on ``dataset``'s train scenes; returns a summary (also written to ``summary.json``)."""
+          log=print, tensorboard: bool = True, profile_env: bool = False) -> dict:
+    """Train a policy on ``dataset``'s train scenes; returns a summary (also written to ``summary.json``).
+
+    ``profile_env`` (one collector in this process only) also logs how much of each collection the
+    simulation's step and its observation took (``time/env_step_s``, ``time/observation_s``), so that
+    ``rllabel bench train`` can split collection into simulation and the actor's inference.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     # Augmented copies join the train split only; validation scenes keep their indices.
@@ -259,6 +264,9 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
         save_state()
     env.world.num_controlled = controlled_at(cfg, state["step"] / max(cfg.total_steps, 1))
     collector = make_collector(dataset, env, actor, train_env_cfg, cfg)
+    profiling = profile_env and cfg.workers <= 1
+    if profiling:
+        env.world.profile = {}
     score_cfg = faithful_config(env_cfg)
     train_ids = split_indices(dataset, "train")[:16]  # the paper's train scenes (augmented copies come after)
     csv_path = out / "progress.csv"
@@ -372,6 +380,11 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                 **{f"train/{k}": v / max(updates, 1) for k, v in stats.items()},
                 **{f"time/{k}": round(v, 4) for k, v in timing.items()},
             }
+            if profiling:  # the simulation's share of this update's collections
+                prof = env.world.profile
+                row["time/env_step_s"] = round(prof.get("step_s", 0.0), 4)
+                row["time/observation_s"] = round(prof.get("observation_s", 0.0), 4)
+                env.world.profile = {}
             rollout = {k: 0.0 for k in rollout}
             timing = {k: 0.0 for k in timing}
             if state["iteration"] % cfg.eval_every == 0 or state["step"] >= cfg.total_steps or interrupted:
