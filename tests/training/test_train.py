@@ -136,7 +136,8 @@ def test_ctrl_c_saves_a_checkpoint_and_resume_continues(tmp_path):
     out = tmp_path / "run"
     cmd = [sys.executable, "-m", "rllabel.cli", "train", "--dataset", "synthetic-court", "--total-steps", "100000000",
            "--num-envs", "2", "--horizon", "10", "--minibatch", "256", "--embed", "16", "--hidden", "32",
-           "--eval-every", "1000", "--out", str(out), "--no-progress"]
+           "--buffer-size", "0", "--eval-every", "1000", "--out", str(out), "--no-progress"]
+    # --buffer-size 0: an update (and a checkpoint) after every small collection, not after 204,800 steps.
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 300
     while not (out / "checkpoint.pt").exists() and time.time() < deadline and proc.poll() is None:
@@ -165,6 +166,10 @@ def test_bench_train_reports_throughput():
     shares = [row[f"{k}_share"] for k in ("collect", "gae", "update")]
     assert all(0 <= x < 1 for x in shares) and 0 < sum(shares) <= 1.0  # where the time went, from the run's log
     assert format_train(result).splitlines()[-1].startswith("train_label_decisions_per_s: ")
+    # collection = the simulation's step (observation apart) + the actor's inference
+    assert row["simulation_s"] > 0 and row["observation_s"] > 0 and row["inference_s"] >= 0
+    assert row["simulation_s"] + row["observation_s"] + row["inference_s"] == pytest.approx(row["collect_s"], rel=1e-6)
+    assert "simulation / observation / inference" in format_train(result)
 
 
 def test_asymmetric_critic_trains_and_its_heatmap_replays(tmp_path):
