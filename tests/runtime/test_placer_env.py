@@ -1,4 +1,4 @@
-"""``LabelPlacer`` reproduces the MuJoCo environment's label trajectories (CONTRACTS: within 1 mm)."""
+"""``LabelPlacer`` reproduces the MuJoCo environment's label trajectories (within 1 mm)."""
 
 from __future__ import annotations
 
