@@ -36,8 +36,8 @@ def require_real_data(subfolder: str = "") -> "Path":
 
     root = data_root()
     if root is None or (subfolder and not (Path(root) / subfolder).exists()):
-        missing(f"the public data{' (' + subfolder + ')' if subfolder else ''} is not here: set RLLABEL_DATA to a "
-                "data folder or provide ../shared/data")
+        missing(f"the public data{' (' + subfolder + ')' if subfolder else ''} is not here: run `rllabel data "
+                "download` (or set RLLABEL_DATA to a data folder)")
     return Path(root)
 
 
