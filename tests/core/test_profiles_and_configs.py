@@ -123,3 +123,14 @@ def test_the_planners_are_methods_once_the_experiments_are_imported():
     import rllabel.experiments  # noqa: F401
 
     assert parse_methods("force,lookahead-lean") == [("force", "force", None), ("lookahead-lean", "lookahead-lean", None)]
+
+
+def test_export_reads_the_task_configuration_a_checkpoint_carries():
+    from rllabel.export import env_config_for_checkpoint
+
+    cfg = env_config("nba", move_unit=2.5)
+    assert env_config_for_checkpoint({"dataset": "nba", "profile": "nba", "env": cfg.to_dict()}) == cfg
+    # an old checkpoint without it: its profile's defaults
+    assert env_config_for_checkpoint({"dataset": "synthetic-campus"}) == env_config("stu")
+    with pytest.raises(RLLabelError, match="trained under the nba settings"):
+        env_config_for_checkpoint({"dataset": "nba", "profile": "nba", "env": cfg.to_dict()}, dataset="stu")
