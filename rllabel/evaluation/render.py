@@ -93,6 +93,8 @@ class RolloutRenderer:
         else:
             self.model.tendon_width[:] = LEADER_WIDTH
         self.index = index_model(self.model, num_objects)
+        self.leader_tendons = np.array([mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_TENDON, names.leader_line(i))
+                                        for i in range(num_objects)])
         self.data = mujoco.MjData(self.model)
         self.num_objects = num_objects
         self._renderers: dict = {}
@@ -167,24 +169,19 @@ class RolloutRenderer:
         from rllabel.geometry.crossings import crossing_counts
         from rllabel.geometry.occlusion import DEFAULT_GRID, project_state
 
-        rr = ray_occlusion(rollout, [t], self.layout, grid or DEFAULT_GRID)
-        occluding = np.nan_to_num(rr["occ"][0]) > 0
-        obj = np.asarray(rollout["object_pos"][t], float)[None]
-        pres = np.asarray(rollout["present"][t], bool)[None]
-        label = np.concatenate([obj + np.asarray(rollout["offsets"][t], float)[None],
-                                np.full(pres.shape + (1,), self.layout.label_height)], -1)
-        cam = Camera(np.asarray(rollout["cam_pos"], float)[None], np.asarray(rollout["cam_rot"], float)[None])
-        proj = project_state(cam, SceneState(label, np.nan_to_num(obj), pres), self.layout)
-        crossing = crossing_counts(proj.label_tan, proj.object_tan, pres)[0] > 0
-        m, panels = self.model, self.index.panels
-        tendons = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TENDON, names.leader_line(i))
-                            for i in range(self.num_objects)])
+        _, cam, state = frame_state(rollout, [t], self.layout)
+        state = SceneState(state.label_pos, np.nan_to_num(state.object_pos), state.present)
+        proj = project_state(cam, state, self.layout)
+        pres = state.present[0]
+        occluding = distinct_count(first_hits(cam, state, self.layout, proj, grid=tuple(grid or DEFAULT_GRID)))[0] > 0
+        crossing = crossing_counts(proj.label_tan, proj.object_tan, state.present)[0] > 0
+        m, panels, tendons = self.model, self.index.panels, self.leader_tendons
         saved = (m.geom_matid[panels].copy(), m.geom_rgba[panels].copy(), m.tendon_matid[tendons].copy(),
                  m.tendon_rgba[tendons].copy())
-        for i in np.flatnonzero(occluding & pres[0]):
+        for i in np.flatnonzero(occluding & pres):
             m.geom_matid[panels[i]] = -1
             m.geom_rgba[panels[i]] = OCCLUDING_RGBA
-        for i in np.flatnonzero(crossing & pres[0]):
+        for i in np.flatnonzero(crossing & pres):
             m.tendon_matid[tendons[i]] = -1
             m.tendon_rgba[tendons[i]] = CROSSING_RGBA
 
@@ -296,22 +293,25 @@ def _cut(a, b, axis, bound):
     return (a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1]))
 
 
+def frame_state(rollout: dict, steps, layout: Layout) -> tuple[Camera, Camera, SceneState]:
+    """The recorded camera (once, and once per step) and the metric geometry's scene state of ``steps``."""
+    steps = np.asarray(steps, int)
+    obj = np.asarray(rollout["object_pos"][steps], float)
+    pres = np.asarray(rollout["present"][steps], bool)
+    label = np.concatenate([obj + rollout["offsets"][steps], np.full(pres.shape + (1,), layout.label_height)], -1)
+    cam1 = Camera(np.asarray(rollout["cam_pos"], float)[None], np.asarray(rollout["cam_rot"], float)[None])
+    return cam1, cam1.take(np.zeros(len(steps), int)), SceneState(label, obj, pres)
+
+
 def ray_occlusion(rollout: dict, steps, layout: Layout, grid) -> dict:
     """The harness's ray-cast per-label numbers on the given physics steps: ``occ`` (OCC) and ``area``
     (occluded_area), each [F, N], NaN where the label is absent."""
     from rllabel.geometry.metrics import occluded_area
 
-    steps = np.asarray(steps, int)
-    obj = np.asarray(rollout["object_pos"][steps], float)
-    pres = np.asarray(rollout["present"][steps], bool)
-    label = np.concatenate([obj + rollout["offsets"][steps], np.full(pres.shape + (1,), layout.label_height)], -1)
-    f = len(steps)
-    cam1 = Camera(np.asarray(rollout["cam_pos"], float)[None], np.asarray(rollout["cam_rot"], float)[None])
-    cam = cam1.take(np.zeros(f, int))
-    state = SceneState(label, obj, pres)
+    cam1, cam, state = frame_state(rollout, steps, layout)
     occ = distinct_count(first_hits(cam, state, layout, grid=tuple(grid))).astype(float)
     area = occluded_area(cam1, state, layout)
-    return {"occ": np.where(pres, occ, np.nan), "area": np.where(pres, area, np.nan)}
+    return {"occ": np.where(state.present, occ, np.nan), "area": np.where(state.present, area, np.nan)}
 
 
 def save_gif(frames, path, fps: float = 10.0) -> None:

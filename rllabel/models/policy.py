@@ -24,6 +24,7 @@ from torchrl.modules import IndependentNormal, ProbabilisticActor, TanhNormal, V
 from rllabel.envs.config import DECISION_PERIOD
 from rllabel.errors import RLLabelError
 from rllabel.models.encoder import NeighbourEncoder
+from rllabel.profiles import BY_NAME
 
 OBS = ("agents", "observation")
 OWN, NEIGH, NMASK = OBS + ("own",), OBS + ("neighbours",), OBS + ("neighbour_mask",)
@@ -249,8 +250,6 @@ class LearnedPolicy:
 def load_policy(path, env_config=None, name: str = "rl", dataset: str | None = None) -> LearnedPolicy:
     state = load_checkpoint(path)
     trained = str(state.get("dataset", ""))
-    from rllabel.profiles import BY_NAME
-
     # A policy trained under one profile's settings is refused on the other's (names known without data).
     known = str(state.get("profile") or trained)
     if dataset in BY_NAME and known in BY_NAME and BY_NAME[dataset] != BY_NAME[known]:
