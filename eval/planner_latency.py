@@ -18,8 +18,28 @@ import numpy as np
 
 from rllabel.data import load_dataset
 from rllabel.envs import config_for, split_indices
+from rllabel.envs.rollout import rollout
 from rllabel.evaluation.rollout import make_world
 from rllabel.experiments.lookahead import LookaheadTeacher, lookahead_config
+
+
+class _TimedPlanner:
+    """The planner as a method that times each of its decisions."""
+
+    output, square_half = "action", None
+
+    def __init__(self, teacher):
+        self.teacher, self.times, self.labels = teacher, [], []
+
+    def reset(self, num_envs: int, num_slots: int) -> None:
+        pass
+
+    def __call__(self, obs, view):
+        self.labels.append(int(obs.agent_mask.sum()))
+        t0 = time.perf_counter()
+        corrections, _ = self.teacher.plan()
+        self.times.append(time.perf_counter() - t0)
+        return corrections
 
 
 def main() -> None:
@@ -34,14 +54,9 @@ def main() -> None:
         for method in ("lookahead", "lookahead-wide"):
             world = make_world([ds.scenes[scene]], ds.kind, config_for(ds, residual_force=name))
             world.reset(scene_ids=np.arange(1))
-            teacher = LookaheadTeacher(world, lookahead_config(method))
-            times, labels = [], []
-            for _ in range(args.decisions):
-                labels.append(int(world.obs.agent_mask.sum()))
-                t0 = time.perf_counter()
-                corrections, _ = teacher.plan()
-                times.append(time.perf_counter() - t0)
-                world.step(corrections)
+            timed = _TimedPlanner(LookaheadTeacher(world, lookahead_config(method)))
+            rollout(world, timed, max_steps=args.decisions)
+            teacher, times, labels = timed.teacher, timed.times, timed.labels
             row = {"dataset": name, "scene": scene, "method": method, "label_slots": world.num_slots,
                    "labels_mean": float(np.mean(labels)), "branches": teacher.per_env,
                    "median_ms": 1000 * float(np.median(times)), "max_ms": 1000 * float(np.max(times))}

@@ -36,40 +36,25 @@ import torch
 from rllabel.baselines.force import TUNED, ForceBaseline
 from rllabel.data.registry import load_dataset
 from rllabel.envs import config_for, split_indices
+from rllabel.envs.rollout import DecisionLog, TeacherStudent, discounted_returns, rollout
 from rllabel.evaluation.rollout import make_world
 from rllabel.experiments.distill import fit
 from rllabel.models.authors import AuthorsPolicy, resolve_model
 from rllabel.models.policy import LearnedPolicy, ModelConfig, make_actor, make_critic, policy_state
 from rllabel.profiles import profile
 from rllabel.training.ppo import faithful_config, method_score, policy_env
-from rllabel.training.warm_start import discounted_returns
 
 
 def collect(dataset, env_cfg, teacher, student=None, gamma=0.995, seed=0) -> dict:
     """One pass over the train scenes: rllabel observations, the teacher's actions, discounted returns."""
     ids = split_indices(dataset, "train")[:16]
     world = make_world([dataset.scenes[i] for i in ids], dataset.kind, env_cfg, seed=seed)
-    if hasattr(teacher, "bind"):
-        teacher.bind(world)
-    world.reset(scene_ids=np.arange(world.num_envs))
-    teacher.reset(world.num_envs, world.num_slots)
-    keep = {k: [] for k in ("own", "neighbours", "neighbour_mask", "target", "valid", "reward")}
-    done = np.zeros(world.num_envs, bool)
-    while not done.all():
-        obs, view = world.obs, world.view()
-        target = teacher(obs, view)
-        act = target if student is None else student(obs, view)
-        keep["own"].append(obs.self_features.astype(np.float32))
-        keep["neighbours"].append(obs.neighbours.astype(np.float32))
-        keep["neighbour_mask"].append(obs.neighbour_mask.copy())
-        keep["target"].append(target.astype(np.float32))
-        keep["valid"].append(obs.agent_mask & view.controlled)
-        res = world.step(act)
-        keep["reward"].append(res.reward.astype(np.float32))
-        done = res.done
-    valid = np.stack(keep["valid"], 1)
-    ret = discounted_returns(np.stack(keep["reward"], 1), valid, gamma)
-    out = {k: torch.from_numpy(np.stack(keep[k], 1)[valid]) for k in ("own", "neighbours", "neighbour_mask", "target")}
+    method = TeacherStudent(teacher, student)
+    log = DecisionLog(method, extra=("target",))
+    rollout(world, method, [log], scene_ids=np.arange(world.num_envs))
+    valid = log.stacked("controlled")
+    ret = discounted_returns(log.stacked("reward"), valid, gamma)
+    out = {k: torch.from_numpy(log.stacked(k)[valid]) for k in ("own", "neighbours", "neighbour_mask", "target")}
     out["return"] = torch.from_numpy(ret[valid].astype(np.float32))
     return out
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from rllabel.envs.config import LabelEnvConfig
 from rllabel.envs.observations import SELF_DIM, build_observation
+from rllabel.envs.rollout import FirstThenStill, rollout
 from rllabel.envs.scene_bank import SceneBank
 from rllabel.envs.types import Observation, Samples, SceneView, StepResult
 from rllabel.geometry.camera import Camera, head_rotation
@@ -142,15 +143,11 @@ class LabelWorld:
         """Summed reward [B] of every environment over ``decisions`` decisions: ``first_actions`` [B, M, 2]
         now, zero actions after (in the residual variant: the force baseline), stopping at a scene's end."""
         ret = np.zeros(self.num_envs)
-        alive = np.ones(self.num_envs, bool)
-        actions = first_actions
-        for _ in range(decisions):
-            res = self.step(actions)
-            ret += res.reward.sum(1) * alive
-            alive &= ~res.done
-            if not alive.any():
-                break
-            actions = np.zeros_like(actions)
+
+        def add(world, step) -> None:
+            ret[:] += step.result.reward.sum(1) * step.live
+
+        rollout(self, FirstThenStill(first_actions), [add], max_steps=decisions)
         return ret
 
     # --- episode control -------------------------------------------------------------------------------

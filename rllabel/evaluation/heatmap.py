@@ -13,6 +13,7 @@ from dataclasses import replace
 import numpy as np
 import torch
 
+from rllabel.envs.rollout import rollout
 from rllabel.errors import RLLabelError
 from rllabel.evaluation.rollout import make_world
 from rllabel.models.policy import CriticNet, LearnedPolicy, actor_from_state, load_checkpoint
@@ -43,9 +44,7 @@ def value_heatmap(checkpoint: str, dataset, env_cfg, scene: int, label: int, ste
     if not 0 <= step < int(world.bank.num_decisions[0]):
         raise RLLabelError(f"step {step} is outside the scene's {int(world.bank.num_decisions[0])} decisions")
     policy = LearnedPolicy(actor, residual_force=residual, residual_dead_band=env_cfg.residual_dead_band)
-    world.reset(scene_ids=np.zeros(n, int))
-    for _ in range(step):
-        world.step(policy(world.obs, None))
+    rollout(world, policy, scene_ids=np.zeros(n, int), max_steps=step)  # the policy plays up to the chosen decision
     if not world.obs.agent_mask[0, label]:
         raise RLLabelError(f"label {label} is not present (or not controlled) at step {step} of scene {scene}")
     axis = np.linspace(-1, 1, grid)

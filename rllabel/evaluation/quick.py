@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from rllabel.envs.rollout import Step, rollout
 from rllabel.envs.world import LabelWorld
 from rllabel.geometry.occlusion import distinct_count
 
@@ -17,19 +18,17 @@ def run_quick(world: LabelWorld, policy, scene_ids: np.ndarray) -> dict:
     """Play ``policy`` on ``scene_ids`` (one per environment); per-environment OCC, INT, DIST_m arrays, and
     the reward the world's configuration gives over the controlled label-decisions."""
     b, m = world.num_envs, world.num_slots
-    if hasattr(policy, "bind"):  # methods that read the world itself (planners, the authors' adapter)
-        policy.bind(world)
-    world.reset(scene_ids=np.asarray(scene_ids))
-    policy.reset(b, m)
     occ = np.zeros(b); cross = np.zeros(b); frames = np.zeros(b)
     reward = np.zeros(b); decisions = np.zeros(b)
     lab_path = np.zeros((b, m)); obj_path = np.zeros((b, m)); seen = np.zeros((b, m), bool)
     prev_lab = prev_obj = prev_pres = None
-    done = np.zeros(b, bool)
-    done_before = done.copy()  # scenes that ended earlier in the batch keep stepping: their decisions do not count
 
-    def accumulate():
+    def accumulate(world, step: Step) -> None:
         nonlocal prev_lab, prev_obj, prev_pres
+        if step.result is not None:  # scenes that ended earlier in the batch keep stepping: they do not count
+            live = step.result.controlled & step.live[:, None]
+            reward[:] += (step.result.reward * live).sum(1)
+            decisions[:] += live.sum(1)
         s = world.last
         pres = s.present  # [B, S, M]
         bs, ss = pres.shape[:2]
@@ -49,17 +48,7 @@ def run_quick(world: LabelWorld, policy, scene_ids: np.ndarray) -> dict:
         seen[:] |= s.present.any(1)
         prev_lab, prev_obj, prev_pres = s.label_pos[:, -1, :, :2], s.object_pos[:, -1], s.present[:, -1]
 
-    while not done.all():
-        if policy.output == "offset":
-            done = world.step_offsets(policy(None, world.view(world_frame=True)), policy.square_half)
-        else:
-            res = world.step(policy(world.obs, world.view()))
-            done = res.done
-            live = res.controlled & ~done_before[:, None]
-            reward[:] += (res.reward * live).sum(1)
-            decisions[:] += live.sum(1)
-        accumulate()
-        done_before = done.copy()
+    rollout(world, policy, [accumulate], scene_ids=scene_ids)
     extra = np.where(seen, lab_path - obj_path, 0.0)
     labels = np.maximum(seen.sum(1), 1)
     return {

@@ -13,6 +13,7 @@ import numpy as np
 
 from rllabel.envs.config import LabelEnvConfig
 from rllabel.envs.scene_bank import make_bank
+from rllabel.envs.rollout import Step, rollout
 from rllabel.envs.world import LabelWorld
 
 
@@ -44,34 +45,20 @@ def make_world(scenes, kind: str, config: LabelEnvConfig, seed: int = 0, num_slo
 def record(world: LabelWorld, policy, keep_observations: bool = False) -> Recording:
     """Run ``policy`` on every environment of ``world`` (env i plays scene i) from start to end."""
     b = world.num_envs
-    if hasattr(policy, "bind"):  # planners that simulate ahead need the world itself
-        policy.bind(world)
-    world.reset(scene_ids=np.arange(b))
-    policy.reset(b, world.num_slots)
-    steps_per_decision = world.config.physics_steps_per_decision
-    total = world.bank.num_decisions[world.scene_of] * steps_per_decision
     cols = {k: [] for k in ("object_pos", "present", "offsets", "rel_vel", "occupant")}
     obs_log = {k: [] for k in ("own", "neighbours", "neighbour_mask", "agent_mask")} if keep_observations else {}
-    done = np.zeros(b, bool)
-    k = 0
-    while not done.all():
-        if policy.output == "offset":
-            sub = policy.control_period
-            for _ in range(sub):
-                done = world.step_offsets(policy(None, world.view(world_frame=True)), policy.square_half)
-                _append(cols, world, k, 1)
-                k += 1
-        else:
-            obs = world.obs
-            if keep_observations:
-                obs_log["own"].append(obs.self_features.astype(np.float32))
-                obs_log["neighbours"].append(obs.neighbours.astype(np.float32))
-                obs_log["neighbour_mask"].append(obs.neighbour_mask.copy())
-                obs_log["agent_mask"].append(obs.agent_mask.copy())
-            result = world.step(policy(obs, world.view()))
-            done = result.done
-            _append(cols, world, k, steps_per_decision)
-            k += steps_per_decision
+
+    def keep(world, step: Step) -> None:
+        if keep_observations and step.obs is not None:
+            obs = step.obs
+            obs_log["own"].append(obs.self_features.astype(np.float32))
+            obs_log["neighbours"].append(obs.neighbours.astype(np.float32))
+            obs_log["neighbour_mask"].append(obs.neighbour_mask.copy())
+            obs_log["agent_mask"].append(obs.agent_mask.copy())
+        _append(cols, world, step.physics_steps)
+
+    rollout(world, policy, [keep], scene_ids=np.arange(b))
+    total = world.bank.num_decisions[world.scene_of] * world.config.physics_steps_per_decision
     arrays = {key: np.concatenate(v, axis=1) for key, v in cols.items()}
     # Scenes shorter than the longest keep their samples up to their own end only.
     t = np.arange(arrays["present"].shape[1])
@@ -82,7 +69,7 @@ def record(world: LabelWorld, policy, keep_observations: bool = False) -> Record
     )
 
 
-def _append(cols, world: LabelWorld, k0: int, n: int) -> None:
+def _append(cols, world: LabelWorld, n: int) -> None:
     s = world.last
     cols["object_pos"].append(s.object_pos)
     cols["present"].append(s.present)

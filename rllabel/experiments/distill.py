@@ -19,13 +19,14 @@ import numpy as np
 import torch
 
 from rllabel.envs import split_indices
+from rllabel.envs.config import DECISION_PERIOD
+from rllabel.envs.rollout import DecisionLog, TeacherStudent, discounted_returns, rollout
 from rllabel.errors import RLLabelError
 from rllabel.evaluation.rollout import make_world
 from rllabel.experiments.lookahead import LookaheadTeacher, TeacherConfig
 from rllabel.models.policy import LearnedPolicy, policy_state
 from rllabel.training.config import TrainConfig
 from rllabel.training.ppo import BEST_FILE, atomic_save, policy_env, validation_score
-from rllabel.training.warm_start import discounted_returns
 
 
 def collect_teacher_pass(dataset, env_cfg, teacher_cfg: TeacherConfig, actor=None, gamma: float = 0.995,
@@ -37,31 +38,37 @@ def collect_teacher_pass(dataset, env_cfg, teacher_cfg: TeacherConfig, actor=Non
     ids = split_indices(dataset, "train")
     world = make_world([dataset.scenes[i] for i in ids], dataset.kind, env_cfg, seed=seed)
     world.reset(scene_ids=np.arange(world.num_envs))
-    teacher = LookaheadTeacher(world, teacher_cfg)
-    student = LearnedPolicy(actor) if actor is not None else None
-    own, neigh, nmask, target, rew, valid, gain, gains, cands = [], [], [], [], [], [], [], [], []
-    done = np.zeros(world.num_envs, bool)
-    while not done.all():
-        obs = world.obs
-        corr, g = teacher.plan()
-        act = corr if student is None else student(obs, world.view())
-        own.append(obs.self_features.astype(np.float32)); neigh.append(obs.neighbours.astype(np.float32))
-        nmask.append(obs.neighbour_mask.copy()); target.append(corr.astype(np.float32))
-        valid.append(obs.agent_mask.copy()); gain.append(g.astype(np.float32))
-        gains.append(teacher.last_gains.astype(np.float32)); cands.append(teacher.last_candidates.astype(np.float32))
-        res = world.step(act)
-        rew.append(res.reward.astype(np.float32))
-        done = res.done
-    valid_a = np.stack(valid, 1)
-    ret = discounted_returns(np.stack(rew, 1), valid_a, gamma)
-    sel = valid_a
+    method = TeacherStudent(_Planner(LookaheadTeacher(world, teacher_cfg)),
+                            LearnedPolicy(actor) if actor is not None else None)
+    log = DecisionLog(method.teacher, extra=("target", "gain", "gains", "candidates"))
+    rollout(world, method, [log])  # continues from the reset above: the teacher was built on that state
+    sel = log.stacked("agent_mask")
+    ret = discounted_returns(log.stacked("reward"), sel, gamma)
     scene = np.broadcast_to(np.asarray(ids)[:, None, None], sel.shape)[sel]  # which train scene each sample is from
-    return {"own": torch.from_numpy(np.stack(own, 1)[sel]), "neighbours": torch.from_numpy(np.stack(neigh, 1)[sel]),
-            "neighbour_mask": torch.from_numpy(np.stack(nmask, 1)[sel]),
-            "target": torch.from_numpy(np.stack(target, 1)[sel]), "return": torch.from_numpy(ret[sel]),
-            "gain": torch.from_numpy(np.stack(gain, 1)[sel]),
-            "candidate_gains": torch.from_numpy(np.stack(gains, 1)[sel]),
-            "candidates": torch.from_numpy(np.stack(cands, 1)[sel]), "scene": torch.from_numpy(scene.astype(np.int64))}
+    out = {k: torch.from_numpy(log.stacked(k)[sel]) for k in ("own", "neighbours", "neighbour_mask", "target", "gain")}
+    out.update({"return": torch.from_numpy(ret[sel]), "candidate_gains": torch.from_numpy(log.stacked("gains")[sel]),
+                "candidates": torch.from_numpy(log.stacked("candidates")[sel]),
+                "scene": torch.from_numpy(scene.astype(np.int64))})
+    return out
+
+
+class _Planner:
+    """The look-ahead teacher as a method: its corrections as actions, its gains kept for the log."""
+
+    output, square_half = "action", None
+    control_period = DECISION_PERIOD
+
+    def __init__(self, teacher: LookaheadTeacher):
+        self.teacher = teacher
+        self.target = self.gain = self.gains = self.candidates = None
+
+    def reset(self, num_envs: int, num_slots: int) -> None:
+        pass
+
+    def __call__(self, obs, view):
+        self.target, self.gain = self.teacher.plan()
+        self.gains, self.candidates = self.teacher.last_gains, self.teacher.last_candidates
+        return self.target
 
 
 def fit(actor, critic, data: dict, updates: int, batch: int = 1024, lr: float = 1e-3, seed: int = 0) -> dict:

@@ -16,6 +16,7 @@ import torch
 from rllabel.baselines.force import TUNED, ForceBaseline
 from rllabel.envs import split_indices
 from rllabel.envs.config import DECISION_PERIOD
+from rllabel.envs.rollout import DecisionLog, discounted_returns, rollout
 from rllabel.evaluation.rollout import make_world
 from rllabel.profiles import profile
 
@@ -31,43 +32,17 @@ def collect_force_demos(dataset, env_cfg, gamma: float, repeats: int = 1, seed: 
         policy = _ZeroCorrection()
     else:
         policy = ForceBaseline(env_cfg, TUNED[profile(dataset).key])
-    world.reset(scene_ids=np.arange(world.num_envs))
-    policy.reset(world.num_envs, world.num_slots)
-    own, neigh, nmask, act, rew, valid = [], [], [], [], [], []
-    own_f, neigh_f = [], []  # the asymmetric critic's look-ahead, when the configuration has one
-    done = np.zeros(world.num_envs, bool)
-    while not done.all():
-        obs = world.obs
-        a = policy(obs, world.view())
-        res = world.step(a)
-        own.append(obs.self_features.astype(np.float32)); neigh.append(obs.neighbours.astype(np.float32))
-        nmask.append(obs.neighbour_mask.copy()); act.append(a.astype(np.float32))
-        rew.append(res.reward.astype(np.float32)); valid.append(obs.agent_mask.copy())
-        if obs.own_future is not None:
-            own_f.append(obs.own_future.astype(np.float32)); neigh_f.append(obs.neighbour_future.astype(np.float32))
-        done = res.done
-    valid_a = np.stack(valid, 1)
-    ret = discounted_returns(np.stack(rew, 1), valid_a, gamma)
-    sel = valid_a
-    out = {
-        "own": torch.from_numpy(np.stack(own, 1)[sel]), "neighbours": torch.from_numpy(np.stack(neigh, 1)[sel]),
-        "neighbour_mask": torch.from_numpy(np.stack(nmask, 1)[sel]), "action": torch.from_numpy(np.stack(act, 1)[sel]),
-        "return": torch.from_numpy(ret[sel]),
-    }
-    if own_f:
-        out["own_future"] = torch.from_numpy(np.stack(own_f, 1)[sel])
-        out["neighbour_future"] = torch.from_numpy(np.stack(neigh_f, 1)[sel])
+    log = DecisionLog(critic_future=True)
+    rollout(world, policy, [log], scene_ids=np.arange(world.num_envs))
+    valid = log.stacked("agent_mask")
+    ret = discounted_returns(log.stacked("reward"), valid, gamma)
+    out = {name: torch.from_numpy(log.stacked(key)[valid]) for name, key in (
+        ("own", "own"), ("neighbours", "neighbours"), ("neighbour_mask", "neighbour_mask"), ("action", "action"))}
+    out["return"] = torch.from_numpy(ret[valid])
+    if log.cols["own_future"]:  # the asymmetric critic's look-ahead, when the configuration has one
+        out["own_future"] = torch.from_numpy(log.stacked("own_future")[valid])
+        out["neighbour_future"] = torch.from_numpy(log.stacked("neighbour_future")[valid])
     return out
-
-
-def discounted_returns(rew: np.ndarray, valid: np.ndarray, gamma: float) -> np.ndarray:
-    """Per-agent discounted returns [B, T, M] of rewards [B, T, M]; an invalid step cuts the sum."""
-    ret = np.zeros_like(rew)
-    running = np.zeros(rew[:, 0].shape, rew.dtype)
-    for t in range(rew.shape[1] - 1, -1, -1):
-        running = rew[:, t] + gamma * running * valid[:, t]
-        ret[:, t] = running
-    return ret
 
 
 class _ZeroCorrection:
