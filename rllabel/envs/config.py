@@ -33,6 +33,10 @@ class RewardConfig:
     """Penalty per other leader line crossed by the label's leader line."""
     crossing_bonus: float = 0.01
     """Bonus when the leader line crosses nothing (the paper's text says 0.1)."""
+    count_own_object: bool = True
+    """The occlusion term also counts the label covering its own object, as the authors' reward does (its box
+    cast skips only the label's own panel; ``Label.rewOcclusions``). The metrics never count it (the paper's
+    text); ``OCC_own`` reports it beside OCC."""
     movement_penalty: float = 0.001
     """Per axis and decision: penalty for moving, the same amount as a bonus for not moving (NBA 0.001, STU 0.0005)."""
     offset_path_penalty: float = 0.0

@@ -70,6 +70,8 @@ class Samples:
     """[B, S, M, R] first target of each occlusion ray (see geometry.occlusion)."""
     crossings: np.ndarray
     """[B, S, M] leader lines crossed."""
+    first_hit_own: np.ndarray | None = None
+    """[B, S, M, R] the same rays with each label's own object a target too (when the reward counts it)."""
 
 
 @dataclass

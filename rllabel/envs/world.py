@@ -295,7 +295,8 @@ class LabelWorld:
         if prof is not None:
             prof["geometry_s"] = prof.get("geometry_s", 0.0) + time.perf_counter() - t0
         rw = cfg.reward
-        cover_any = samples.first_hit >= 0
+        # Covers something behind it (its own object too, where the reward counts it, as the authors' does).
+        cover_any = (samples.first_hit if samples.first_hit_own is None else samples.first_hit_own) >= 0
         n_occ = cover_any.any(-1).astype(np.int64)  # covers something behind it
         n_occ += self._covered(samples.first_hit)  # is covered by a label in front
         n_int = samples.crossings
@@ -390,6 +391,7 @@ class LabelWorld:
         lay = self.config.layout
         b, s, m, _ = object_pos.shape
         label_pos = np.concatenate([object_pos + offsets, np.full((b, s, m, 1), lay.label_height)], -1)
+        own = self.config.reward.count_own_object  # the reward's rays also need the own object as a target
 
         prof = self.profile
 
@@ -399,13 +401,15 @@ class LabelWorld:
             state = SceneState(lab.reshape(n * s, m, 3), obj.reshape(n * s, m, 2), pres.reshape(n * s, m))
             proj = project_state(cam, state, lay)
             t0 = time.perf_counter()
-            hits = first_hits(cam, state, lay, proj, grid=self.config.ray_grid)
+            hits = first_hits(cam, state, lay, proj, grid=self.config.ray_grid, with_own=own)
+            hits, hits_own = hits if own else (hits, None)
             t1 = time.perf_counter()
             cross = crossing_counts(proj.label_tan, proj.object_tan, state.present)
             if prof is not None:  # thread time (threads overlap): only the ratio of the two is used
                 prof.setdefault("_rays_thread", []).append(t1 - t0)
                 prof.setdefault("_crossings_thread", []).append(time.perf_counter() - t1)
-            return hits.reshape(n, s, m, -1), cross.reshape(n, s, m)
+            out = (hits.reshape(n, s, m, -1), cross.reshape(n, s, m))
+            return out + (hits_own.reshape(n, s, m, -1),) if own else out
 
-        hits, cross = self._parallel(geometry, object_pos, label_pos, present)
-        return Samples(object_pos, present, offsets, rel_vel, label_pos, hits, cross)
+        parts = self._parallel(geometry, object_pos, label_pos, present)
+        return Samples(object_pos, present, offsets, rel_vel, label_pos, *parts)

@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
+from rllabel.data.trajectories import Trajectories
 from rllabel.envs.config import env_config
 from rllabel.envs.label_env import REWARD_TERMS, LabelPlacementEnv
 from rllabel.errors import RLLabelError
+from rllabel.evaluation.rollout import make_world
 from tests.conftest import enter_leave_scene, line_scene
 
 
@@ -219,3 +223,27 @@ def test_k_d_tree_neighbours_equal_the_all_pairs_ones():
     for j in np.flatnonzero(present[0]):
         assert set(a[0, j][ma[0, j]]) == set(b[0, j][mb[0, j]])
         assert j not in b[0, j][mb[0, j]] and j + n not in b[0, j][mb[0, j]]
+
+
+def test_reward_counts_a_label_covering_its_own_object_as_the_authors_reward_does():
+    """An object 6 m in front of the court centre (nearer the camera): its label pulled towards the camera hides
+    it. The authors' reward (box cast that skips only the label's own panel) penalises that; the metrics do not
+    count the own object, and neither does the reward with ``count_own_object`` off."""
+    pos = np.zeros((51, 1, 2))
+    pos[..., 1] = -6.0
+    scene = Trajectories(pos, np.ones((51, 1), bool), 0.04, ("a",))
+    base = env_config("nba")
+    rewards = {}
+    for own in (True, False):
+        world = make_world([scene], "court", replace(base, reward=replace(base.reward, count_own_object=own)))
+        for dy in (-1.2, 0.0):
+            world.reset(scene_ids=[0])
+            world.physics.set_labels(np.arange(1), np.array([[[0.0, dy]]]), np.zeros((1, 1, 2)))
+            result = world.step(np.zeros((1, world.num_slots, 2)))
+            rewards[own, dy] = float(result.reward_occlusion[0, 0])
+            assert not (world.last.first_hit >= 0).any()  # the metric's rays never count the own object
+    steps = base.physics_steps_per_decision
+    assert rewards[True, -1.2] == pytest.approx(-base.reward.occlusion_penalty * steps)
+    assert rewards[True, 0.0] == rewards[False, -1.2] == rewards[False, 0.0] == pytest.approx(
+        base.reward.occlusion_bonus * steps)
+    assert env_config("nba").reward.count_own_object  # the faithful default
