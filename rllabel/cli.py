@@ -168,10 +168,8 @@ def cmd_train(args) -> None:
         "offset_path_penalty": args.offset_path_penalty,
         "teacher_passes": args.teacher_passes, "teacher_prediction": args.teacher,
         "teacher_horizon": args.teacher_horizon, "teacher_updates": args.teacher_updates,
-        "residual_dead_band": args.dead_band, "counterfactual_horizon": args.counterfactual_horizon,
+        "residual_dead_band": args.dead_band,
         "augment": tuple(x.strip() for x in args.augment.split(",") if x.strip()) if args.augment else None,
-        "critic_lookahead": tuple(float(x) for x in args.critic_lookahead.split(",") if x.strip())
-        if args.critic_lookahead else None,
     }.items() if v is not None}
     if args.yaw is not None:
         overrides["yaw_range"] = (-args.yaw, args.yaw)
@@ -412,9 +410,6 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--offset-path-penalty", type=float, default=None, metavar="W",
                     help="rllabel's reward variant: penalty per metre a label moves relative to its object "
                          "(prices DIST; 0 = the paper's reward)")
-    tr.add_argument("--critic-lookahead", default=None, metavar="S1,S2",
-                    help="rllabel's asymmetric critic: it also sees the objects' recorded positions S1, S2 ... seconds "
-                         "ahead (the actor never does), e.g. 0.5,1.0")
     tr.add_argument("--residual", action="store_true",
                     help="rllabel's residual variant: learn corrections to the tuned force baseline's actions")
     tr.add_argument("--teacher-passes", type=int, default=None, metavar="N",
@@ -425,9 +420,6 @@ def build_parser() -> argparse.ArgumentParser:
                          "knows; recorded: the recording's future, privileged)")
     tr.add_argument("--teacher-horizon", type=int, default=None, metavar="D", help="decisions the teacher looks ahead (6)")
     tr.add_argument("--teacher-updates", type=int, default=None, metavar="U", help="regression updates per pass (1000)")
-    tr.add_argument("--counterfactual-horizon", type=int, default=None, metavar="D",
-                    help="rllabel's per-label advantage (with --residual): replay each label's action alone against "
-                         "the force baseline's for D decisions of the recording and use the gain as PPO's advantage")
     tr.add_argument("--dead-band", type=float, default=None, metavar="X",
                     help="residual variant: corrections shorter than X count as zero (0 = off)")
     tr.add_argument("--augment", default=None, metavar="mirror,reverse",

@@ -45,7 +45,7 @@ def sample(rng: np.random.Generator, n: int) -> list[dict]:
     return out
 
 
-def objective(m: dict) -> float:
+def pooled_objective(m: dict) -> float:
     return objective(m["OCC"], m["INT"], m["DIST_m"])
 
 
@@ -74,7 +74,7 @@ def tune(dataset, num_settings: int = 256, per_batch: int = 32, seed: int = 0, i
                 "INT": float((m["INT"][sl] * m["label_frames"][sl]).sum() / frames),
                 "DIST_m": float(m["extra_m"][sl].sum() / m["labels"][sl].sum()),
             }
-            results.append({"weights": s, **pooled, "objective": objective(pooled)})
+            results.append({"weights": s, **pooled, "objective": pooled_objective(pooled)})
         best = min(results, key=lambda r: r["objective"])
         log(f"{len(results)}/{len(settings)} settings, {time.perf_counter() - t0:.0f}s, best objective "
             f"{best['objective']:.4f} (OCC {best['OCC']:.3f} INT {best['INT']:.3f} DIST {best['DIST_m']:.2f})")

@@ -85,10 +85,6 @@ class LabelEnvConfig:
     """Head yaw (degrees) drawn uniformly per episode; (0, 0) = the authors' fixed viewpoint."""
     pitch_range: tuple[float, float] = (45.0, 45.0)
     """Head pitch downwards (degrees) drawn uniformly per episode."""
-    critic_lookahead: tuple[float, ...] = ()
-    """rllabel's asymmetric critic (not the paper's; () = off): seconds ahead at which the critic, and only
-    the critic, also sees where each label's object and its neighbours' objects will be (the recorded
-    trajectories are known in training; an AR system would not know them, so the actor never sees this)."""
     initial_offset: float = 0.0
     """rllabel's exploring starts (training only; 0 = the paper's start, every label above its object): each
     episode's labels start at a uniformly random offset within this fraction of the label square, so PPO
@@ -97,10 +93,6 @@ class LabelEnvConfig:
     """rllabel's residual variant (not the paper's): 'nba' or 'stu' makes every action a correction added
     to that data set's tuned force baseline, whose proposal is appended to each label's own observation.
     None (default) = the paper's setting, actions are the velocity changes themselves."""
-    counterfactual_horizon: int = 0
-    """rllabel's per-label learning signal (residual variant; 0 = off): every decision, each label's action
-    is also replayed alone against the force baseline's action for this many decisions of the recording
-    (training only: it reads the future); the gain is reported per label (StepResult.counterfactual)."""
     residual_dead_band: float = 0.0
     """Residual variant only: corrections shorter than this (norm, in action units) count as zero, so a
     policy that should leave the force baseline alone is not pushed off it by small regression noise

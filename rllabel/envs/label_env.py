@@ -9,8 +9,7 @@ Layout of a step's tensordict (``B`` scenes, ``M`` agent slots, ``K`` neighbours
 * ``("agents", "action")`` [B, M, 2]: in [-1, 1], or with ``action_clip`` c > 1 any real x, which the
   simulation receives as clip(x, -c, c) / c (the authors' Gaussian head: c = 3);
 * ``("agents", "reward")`` [B, M, 1] and its terms ``("agents", "reward_terms", "occlusion" | "crossing" |
-  "movement")``, which sum to it; ``("agents", "info", "occlusions" | "crossings")`` count events, ``("agents", "info", "counterfactual")``
-  holds each label's counterfactual gain when ``counterfactual_horizon`` is set (zeros otherwise);
+  "movement")``, which sum to it; ``("agents", "info", "occlusions" | "crossings")`` count events;
 * ``done`` / ``terminated`` / ``truncated`` [B, 1]: episodes end by truncation when the recording ends.
 """
 
@@ -57,17 +56,13 @@ class LabelPlacementEnv(EnvBase):
             "neighbours": Unbounded(shape=(b, m, k, NEIGHBOUR_DIM)),
             "neighbour_mask": Binary(shape=(b, m, k), dtype=torch.bool),
         }
-        if self.world.future_dim:  # the asymmetric critic's look-ahead (never read by the actor)
-            obs_specs["own_future"] = Unbounded(shape=(b, m, self.world.future_dim))
-            obs_specs["neighbour_future"] = Unbounded(shape=(b, m, k, self.world.future_dim))
         self.observation_spec = Composite(
             agents=Composite(
                 observation=Composite(obs_specs, shape=agent_shape),
                 mask=Binary(shape=(b, m), dtype=torch.bool),
                 reward_terms=Composite({t: Unbounded(shape=(b, m, 1)) for t in REWARD_TERMS}, shape=agent_shape),
                 info=Composite(
-                    occlusions=Unbounded(shape=(b, m, 1)), crossings=Unbounded(shape=(b, m, 1)),
-                    counterfactual=Unbounded(shape=(b, m, 1)), shape=agent_shape
+                    occlusions=Unbounded(shape=(b, m, 1)), crossings=Unbounded(shape=(b, m, 1)), shape=agent_shape
                 ),
                 shape=agent_shape,
             ),
@@ -118,22 +113,18 @@ class LabelPlacementEnv(EnvBase):
         b, m = obs.agent_mask.shape
         if result is None:
             terms = {t: zeros for t in REWARD_TERMS}
-            info = {"occlusions": zeros, "crossings": zeros, "counterfactual": zeros}
+            info = {"occlusions": zeros, "crossings": zeros}
             reward = zeros
         else:
             terms = {"occlusion": result.reward_occlusion, "crossing": result.reward_crossing,
                      "movement": result.reward_movement}
-            info = {"occlusions": result.occlusions, "crossings": result.crossings,
-                    "counterfactual": result.counterfactual if result.counterfactual is not None
-                    else np.zeros((b, m))}
+            info = {"occlusions": result.occlusions, "crossings": result.crossings}
             reward = result.reward
         agents = {
             "observation": {
                 "own": _t(obs.self_features),
                 "neighbours": _t(obs.neighbours),
                 "neighbour_mask": torch.from_numpy(obs.neighbour_mask.copy()),
-                **({"own_future": _t(obs.own_future), "neighbour_future": _t(obs.neighbour_future)}
-                   if obs.own_future is not None else {}),
             },
             "mask": torch.from_numpy(obs.agent_mask.copy()),
             "reward_terms": {k: _t(v[..., None]) for k, v in terms.items()},

@@ -82,17 +82,12 @@ def ray_points(cam: Camera, cam_xyz: np.ndarray, depth: np.ndarray, depth_scale:
 
 def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, object_vel: np.ndarray,
                       present: np.ndarray, num_neighbours: int, depth_scale: float, velocity_scale: float,
-                      panel_facing: str = "camera", future: tuple | None = None):
+                      panel_facing: str = "camera"):
     """Self features [B, N, 18], neighbour features [B, N, K, 13] and neighbour mask [B, N, K].
 
     Args:
         label_vel, object_vel: [B, N, 3] world velocities (m/s).
         present: [B, N] bool; absent agents get zero features and no neighbours, and are never neighbours.
-        future: for an asymmetric critic only, ``(object_cam [H, B, N, 3], object_depth [H, B, N], valid
-            [H, B, N])``: where the objects will be at H later times. Two more arrays are then returned:
-            the own object's future ray position relative to the label now [B, N, 3H], and the same for
-            every neighbour (a label neighbour follows its object, so both kinds use the object's future)
-            [B, N, K, 3H]; zeros where the object will have left.
     """
     b, n = present.shape
     rot = cam.rot
@@ -134,18 +129,4 @@ def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, objec
     if kk < k:  # fewer candidates than slots: pad
         neigh = np.concatenate([neigh, np.zeros((b, n, k - kk, NEIGHBOUR_DIM))], 2)
         mask = np.concatenate([mask, np.zeros((b, n, k - kk), bool)], 2)
-    if future is None:
-        return self_feat, neigh, mask
-    f_cam, f_depth, f_valid = future
-    f_ray = ray_points(cam, f_cam, f_depth, depth_scale)  # [H, B, N, 3]; invalid ones are zeroed below
-    own_future = ((f_ray - p_l[None]) * f_valid[..., None]).transpose(1, 2, 0, 3).reshape(b, n, -1)
-    cand_ray = np.concatenate([f_ray, f_ray], 2)  # candidates j and N + j share object j's future
-    cand_valid = np.concatenate([f_valid, f_valid], 2)
-    bi = np.arange(b)[:, None, None]
-    g_ray = cand_ray[:, bi, order]  # [H, B, N, kk, 3]
-    g_valid = cand_valid[:, bi, order] & mask[None, :, :, :kk]
-    rel_future = (g_ray - p_l[None, :, :, None, :]) * g_valid[..., None]
-    neigh_future = rel_future.transpose(1, 2, 3, 0, 4).reshape(b, n, kk, -1)
-    if kk < k:
-        neigh_future = np.concatenate([neigh_future, np.zeros((b, n, k - kk, neigh_future.shape[-1]))], 2)
-    return self_feat, neigh, mask, own_future * present[..., None], neigh_future
+    return self_feat, neigh, mask

@@ -84,14 +84,11 @@ class DecisionLog:
     as well (a teacher's targets, say), read after each decision. Arrays stack to [B, T, ...].
     """
 
-    def __init__(self, method=None, extra: tuple[str, ...] = (), critic_future: bool = False):
+    def __init__(self, method=None, extra: tuple[str, ...] = ()):
         self.method = method
         self.extra = extra
-        self.critic_future = critic_future
         self.cols: dict[str, list] = {k: [] for k in ("own", "neighbours", "neighbour_mask", "agent_mask",
                                                       "controlled", "action", "reward", *extra)}
-        if critic_future:
-            self.cols["own_future"], self.cols["neighbour_future"] = [], []
 
     def __call__(self, world, step: Step) -> None:
         obs = step.obs
@@ -107,9 +104,6 @@ class DecisionLog:
         c["reward"].append(step.result.reward.astype(np.float32))
         for name in self.extra:
             c[name].append(np.asarray(getattr(self.method, name), np.float32))
-        if self.critic_future and obs.own_future is not None:
-            c["own_future"].append(obs.own_future.astype(np.float32))
-            c["neighbour_future"].append(obs.neighbour_future.astype(np.float32))
 
     def stacked(self, name: str) -> np.ndarray:
         return np.stack(self.cols[name], 1)

@@ -27,10 +27,6 @@ class Observation:
     """[B, M] bool: the policy controls this label now (present and within the curriculum's count)."""
     present: np.ndarray
     """[B, M] bool: the slot holds an object now."""
-    own_future: np.ndarray | None = None
-    """Critic only (``critic_lookahead``): [B, M, 3H] the own object's future ray position relative to the label."""
-    neighbour_future: np.ndarray | None = None
-    """Critic only: [B, M, K, 3H] the same for each neighbour."""
 
 
 @dataclass
@@ -88,9 +84,6 @@ class StepResult:
     """[B, M] agents that were controlled during the decision (their reward counts)."""
     done: np.ndarray
     """[B] the scene has ended (truncation: the episode is a fixed-length recording)."""
-    counterfactual: np.ndarray | None = None
-    """[B, M] with ``counterfactual_horizon``: each label's action's gain in team return over the force
-    baseline's action, everyone else on the force baseline (replayed from the recording)."""
 
     @property
     def reward(self) -> np.ndarray:

@@ -10,13 +10,12 @@ from __future__ import annotations
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import fields, replace
+from dataclasses import fields
 
 import numpy as np
 
 from rllabel.envs.config import LabelEnvConfig
 from rllabel.envs.observations import SELF_DIM, build_observation
-from rllabel.envs.rollout import FirstThenStill, rollout
 from rllabel.envs.scene_bank import SceneBank
 from rllabel.envs.types import Observation, Samples, SceneView, StepResult
 from rllabel.geometry.camera import Camera, head_rotation
@@ -51,7 +50,6 @@ class LabelWorld:
             self.force_v_des = np.zeros((b, m, 2))
             self.force_action = np.zeros((b, m, 2))
         self._num_controlled = config.num_controlled
-        self._cf_branch: LabelWorld | None = None
         self.profile: dict | None = None
         """Set to a dict to accumulate where a decision's wall time goes (``rllabel bench env``): seconds of
         MuJoCo stepping, geometry (and, as thread time, its rays and crossings), observation and the whole step."""
@@ -118,38 +116,6 @@ class LabelWorld:
         self.obs = Observation(**{f.name: (None if getattr(src.obs, f.name) is None else getattr(src.obs, f.name)[src_ids])
                                   for f in fields(Observation)})
 
-    def _counterfactual(self, corrections: np.ndarray) -> np.ndarray:
-        """Per-label gain [B, M] of ``corrections`` over zero correction (the force baseline's action).
-
-        Copy 0 of each environment plays the force baseline for everyone; copy 1 + i lets label i apply its
-        correction now, then everyone follows the force baseline; both play ``counterfactual_horizon``
-        decisions of the recording. The difference of team returns is exact (the simulation is
-        deterministic), so it credits each label with its own action's effect, which PPO's
-        return-minus-value estimate cannot do from one noisy trajectory.
-        """
-        b, m = self.num_envs, self.num_slots
-        if self._cf_branch is None:
-            cfg = replace(self.config, counterfactual_horizon=0, critic_lookahead=())
-            self._cf_branch = LabelWorld(self.bank, self.kind, cfg, num_envs=b * (m + 1), nthread=self.nthread)
-        br = self._cf_branch
-        br.copy_from(self, np.repeat(np.arange(b), m + 1))
-        first = np.zeros((b, m + 1, m, 2))
-        i = np.arange(m)
-        first[:, 1 + i, i] = corrections[:, i]
-        ret = br.team_returns(first.reshape(b * (m + 1), m, 2), self.config.counterfactual_horizon).reshape(b, m + 1)
-        return (ret[:, 1:] - ret[:, :1]) * self.obs.agent_mask
-
-    def team_returns(self, first_actions: np.ndarray, decisions: int) -> np.ndarray:
-        """Summed reward [B] of every environment over ``decisions`` decisions: ``first_actions`` [B, M, 2]
-        now, zero actions after (in the residual variant: the force baseline), stopping at a scene's end."""
-        ret = np.zeros(self.num_envs)
-
-        def add(world, step) -> None:
-            ret[:] += step.result.reward.sum(1) * step.live
-
-        rollout(self, FirstThenStill(first_actions), [add], max_steps=decisions)
-        return ret
-
     # --- episode control -------------------------------------------------------------------------------
     def reset(self, env_ids=None, scene_ids=None, pool=None) -> Observation:
         """Start new episodes in ``env_ids`` (all by default) on ``scene_ids`` or random scenes of ``pool``."""
@@ -183,32 +149,21 @@ class LabelWorld:
         """
         cfg = self.config
         b = np.arange(self.num_envs)
-        pos, vel, pres, occupant = self._at(b, self.k)
+        pos, vel, pres, _ = self._at(b, self.k)
         offsets, rel = self.physics.offsets, self.physics.velocities
         lay = cfg.layout
         oc = cfg.observation
 
-        lookahead = self._future_objects(pres, occupant) if cfg.critic_lookahead else None
-
-        def observe(env_ids, pos, vel, pres, offsets, rel, *future):
+        def observe(env_ids, pos, vel, pres, offsets, rel):
             cam = self.camera.take(env_ids)
             label_pos = np.concatenate([pos + offsets, np.full(pos.shape[:-1] + (1,), lay.label_height)], -1)
             proj = project_state(cam, SceneState(label_pos, pos, pres), lay)
             vel3 = np.concatenate([vel, np.zeros(vel.shape[:-1] + (1,))], -1)
             lvel3 = vel3 + np.concatenate([rel, np.zeros(rel.shape[:-1] + (1,))], -1)
-            fut = None
-            if future:  # [B, H, M, 2] positions and [B, H, M] validity: project each horizon
-                f_pos, f_valid = future
-                projs = [project_state(cam, SceneState(label_pos, f_pos[:, h], f_valid[:, h]), lay)
-                         for h in range(f_pos.shape[1])]
-                fut = (np.stack([p.object_cam for p in projs]), np.stack([p.object_depth for p in projs]),
-                       f_valid.transpose(1, 0, 2))
             return build_observation(cam, proj, lvel3, vel3, pres, oc.num_neighbours, oc.depth_scale,
-                                     oc.velocity_scale, lay.panel_facing, fut)
+                                     oc.velocity_scale, lay.panel_facing)
 
-        extra = lookahead if lookahead is not None else ()
-        parts = self._parallel(observe, pos, vel, pres, offsets, rel, *extra)
-        self_feat, neigh, nmask = parts[:3]
+        self_feat, neigh, nmask = self._parallel(observe, pos, vel, pres, offsets, rel)
         if advance:
             self.history[:, :, 1:] = self.history[:, :, :-1]
             self.history[:, :, 0] = self_feat
@@ -221,27 +176,8 @@ class LabelWorld:
         own = self.history.reshape(self.num_envs, self.num_slots, -1)
         if self.force is not None:
             own = np.concatenate([own, self._force_proposal(fresh, advance)], -1)
-        self.obs = Observation(own.copy(), neigh, nmask, self.controlled_mask(pres), pres,
-                               *(parts[3:] if lookahead is not None else ()))
+        self.obs = Observation(own.copy(), neigh, nmask, self.controlled_mask(pres), pres)
         return self.obs
-
-    def _future_objects(self, pres_now: np.ndarray, occ_now: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Object positions [B, H, M, 2] at each ``critic_lookahead`` time ahead, and whether the same object
-        is still in its slot then [B, H, M] (recorded trajectories are known in advance; only the critic sees this)."""
-        b = np.arange(self.num_envs)
-        last = self.bank.positions.shape[1] - 1
-        pos_f, valid = [], []
-        for h in self.config.critic_lookahead:
-            ks = np.minimum(self.k + int(round(h / self.config.layout.physics_dt)), last)
-            p, _, pr, oc = self._at(b, ks)
-            pos_f.append(p)
-            valid.append(pr & pres_now & (oc == occ_now))
-        return np.stack(pos_f, 1), np.stack(valid, 1)
-
-    @property
-    def future_dim(self) -> int:
-        """Values per label (and per neighbour) of the critic-only look-ahead (0 without one)."""
-        return 3 * len(self.config.critic_lookahead)
 
     def _force_proposal(self, fresh, advance: bool) -> np.ndarray:
         """The tuned force baseline's action for every label now (residual variant only).
@@ -269,8 +205,6 @@ class LabelWorld:
         nsub = cfg.physics_steps_per_decision
         controlled = self.obs.agent_mask
         a = np.clip(np.nan_to_num(np.asarray(actions, float), nan=0.0), -1.0, 1.0)
-        counterfactual = (self._counterfactual(a) if cfg.counterfactual_horizon and self.force is not None
-                          else None)
         if self.force is not None:  # residual variant: the action corrects the force proposal
             if cfg.residual_dead_band:
                 a = np.where(np.linalg.norm(a, axis=-1, keepdims=True) < cfg.residual_dead_band, 0.0, a)
@@ -311,7 +245,7 @@ class LabelWorld:
         result = StepResult(
             reward_occlusion=r_occ.sum(1) * ctrl, reward_crossing=r_int.sum(1) * ctrl, reward_movement=r_move * ctrl,
             occlusions=(n_occ * pres).sum(1), crossings=(n_int * pres).sum(1), controlled=controlled,
-            done=np.zeros(self.num_envs, bool), counterfactual=counterfactual,
+            done=np.zeros(self.num_envs, bool),
         )
         # Advance time; reset the labels of slots that emptied or received a new object.
         prev_occ = self._at(b_all, self.k)[3]

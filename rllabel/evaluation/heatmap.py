@@ -29,11 +29,14 @@ def value_heatmap(checkpoint: str, dataset, env_cfg, scene: int, label: int, ste
     if residual:  # the residual variant's observation carries the force proposal; its actions correct it
         env_cfg = replace(env_cfg, residual_force=residual,
                           residual_dead_band=float(state.get("residual_dead_band", 0.0)))
-    lookahead = tuple(float(h) for h in state.get("critic_lookahead", ()))
-    if lookahead:  # an asymmetric critic reads the look-ahead too: the replay must compute it
-        env_cfg = replace(env_cfg, critic_lookahead=lookahead)
-    critic = CriticNet(dims[0], dims[1], cfg, 3 * len(lookahead))
-    critic.load_state_dict({k.removeprefix("module."): v for k, v in state["critic"].items()})
+    if state.get("critic_lookahead"):
+        raise RLLabelError(f"{checkpoint} has rllabel's retired asymmetric critic (it read the recorded future); "
+                           "its value heatmap cannot be computed")
+    critic = CriticNet(dims[0], dims[1], cfg)
+    try:
+        critic.load_state_dict({k.removeprefix("module."): v for k, v in state["critic"].items()})
+    except RuntimeError as err:
+        raise RLLabelError(f"{checkpoint}'s critic does not match its model: {str(err).splitlines()[0][:160]}") from None
     critic.eval()
     if not 0 <= scene < len(dataset.scenes):
         raise RLLabelError(f"scene {scene} does not exist ({len(dataset.scenes)} scenes)")
@@ -57,10 +60,7 @@ def value_heatmap(checkpoint: str, dataset, env_cfg, scene: int, label: int, ste
     with torch.no_grad():
         v = critic(torch.as_tensor(obs.self_features[:, label], dtype=torch.float32),
                    torch.as_tensor(obs.neighbours[:, label], dtype=torch.float32),
-                   torch.as_tensor(obs.neighbour_mask[:, label]),
-                   *((torch.as_tensor(obs.own_future[:, label], dtype=torch.float32),
-                      torch.as_tensor(obs.neighbour_future[:, label], dtype=torch.float32)) if lookahead else ()),
-                   )[:, 0].numpy()
+                   torch.as_tensor(obs.neighbour_mask[:, label]))[:, 0].numpy()
     q = result.reward[:, label] + gamma * v * (~result.done)
     return {"values": q.reshape(grid, grid), "axis": axis, "scene": scene, "label": label, "step": step,
             "policy_action": chosen}

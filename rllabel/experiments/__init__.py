@@ -11,8 +11,9 @@ checks). What lives here plugs into the core through its registries when this pa
 * ``distill``: DAgger distillation of that planner into the residual actor before PPO, registered as
   the pre-PPO step behind ``rllabel train --teacher-passes N``.
 
-Their measured results are in docs/experiments.md. (The residual variant, the counterfactual advantages and
-the asymmetric critic still live in ``rllabel.envs.world`` as configuration fields; they are off by default.)
+Their measured results are in docs/experiments.md. (The residual variant still lives in ``rllabel.envs.world``
+as a configuration field, off by default: the shipped policies use it until direct policies replace them. The
+counterfactual advantages and the asymmetric critic were retired, their ablations having shown no gain.)
 """
 
 from __future__ import annotations

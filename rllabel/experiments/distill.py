@@ -155,7 +155,7 @@ def run_distillation(dataset, actor, critic, env_cfg, cfg: TrainConfig, dims, ou
         if val["objective"] < state["best"]:
             state["best"] = val["objective"]
             atomic_save(policy_state(actor, dims, cfg.model, dataset.name, {
-                "critic": critic.state_dict(), **policy_env(env_cfg, dataset), "critic_lookahead": [],
+                "critic": critic.state_dict(), **policy_env(env_cfg, dataset),
                 "train": {"step": 0, "distill_pass": p + 1, "seed": cfg.seed,
                           "wall_s": state["wall_s"] + time.perf_counter() - t0, "val": val}}), out / BEST_FILE)
         rec = {**rec, **{f"val/{k}": v for k, v in val.items()}}

@@ -17,10 +17,23 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from rllabel.envs.config import DECISION_PERIOD
+from rllabel.envs.rollout import FirstThenStill, rollout
 from rllabel.envs.scene_bank import SceneBank
 from rllabel.envs.world import LabelWorld
 from rllabel.errors import RLLabelError
 from rllabel.profiles import NBA, profile
+
+
+def team_returns(world: LabelWorld, first_actions: np.ndarray, decisions: int) -> np.ndarray:
+    """Summed reward [B] of every environment of ``world`` over ``decisions`` decisions: ``first_actions``
+    [B, M, 2] now, zero corrections after (everyone on the force baseline), stopping at a scene's end."""
+    ret = np.zeros(world.num_envs)
+
+    def add(world, step) -> None:
+        ret[:] += step.result.reward.sum(1) * step.live
+
+    rollout(world, FirstThenStill(first_actions), [add], max_steps=decisions)
+    return ret
 
 
 @dataclass(frozen=True)
@@ -61,8 +74,7 @@ class LookaheadTeacher:
         self.num_candidates = c
         # Branch layout per source env: copy 0 = nobody deviates; copy 1 + i * (c - 1) + j = label i tries j.
         self.per_env = 1 + m * (c - 1)
-        branch_cfg = replace(world.config, reward=replace(world.config.reward, offset_path_penalty=config.path_penalty),
-                             critic_lookahead=(), counterfactual_horizon=0)
+        branch_cfg = replace(world.config, reward=replace(world.config.reward, offset_path_penalty=config.path_penalty))
         self.branch = LabelWorld(world.bank, world.kind, branch_cfg, num_envs=b * self.per_env, seed=0,
                                  nthread=world.nthread)
 
@@ -97,7 +109,7 @@ class LookaheadTeacher:
         for i in range(m):
             sl = slice(1 + i * (c - 1), 1 + (i + 1) * (c - 1))
             first[:, sl, i] = cand[:, i, 1:]
-        ret = br.team_returns(first.reshape(b * self.per_env, m, 2), cfg.horizon).reshape(b, self.per_env)
+        ret = team_returns(br, first.reshape(b * self.per_env, m, 2), cfg.horizon).reshape(b, self.per_env)
         base = ret[:, :1]
         gains = (ret[:, 1:] - base).reshape(b, m, c - 1)
         best = gains.argmax(-1)

@@ -5,9 +5,7 @@
   the stored action, learned log-std starting at 0, and the environment applies clip(x, -3, 3) / 3
   (``ACTION_CLIP``); the earlier head, a ``TanhNormal`` in [-1, 1], stays available as ``head='tanh-normal'``
   (older checkpoints load with it). Evaluation uses the deterministic (mean) action, mapped the same way.
-* critic: a separate encoder and a linear value head, as a ``ValueOperator``. With ``critic_future`` the
-  critic's input additionally holds the objects' recorded future positions (an asymmetric critic: it is
-  used in training only, where the trajectories are known in advance).
+* critic: a separate encoder and a linear value head, as a ``ValueOperator``.
 """
 
 from __future__ import annotations
@@ -28,8 +26,6 @@ from rllabel.profiles import BY_NAME
 
 OBS = ("agents", "observation")
 OWN, NEIGH, NMASK = OBS + ("own",), OBS + ("neighbours",), OBS + ("neighbour_mask",)
-OWN_FUTURE, NEIGH_FUTURE = OBS + ("own_future",), OBS + ("neighbour_future",)
-"""The asymmetric critic's look-ahead (see LabelEnvConfig.critic_lookahead); the actor never reads them."""
 ACTION = ("agents", "action")
 VALUE = ("agents", "state_value")
 
@@ -114,20 +110,15 @@ class ActorNet(nn.Module):
 
 
 class CriticNet(nn.Module):
-    """The value of a label's state; with ``future_dim`` (the asymmetric critic) it also reads where its own
-    and its neighbours' objects will be, appended to the own and neighbour features."""
+    """The value of a label's state, from the same observation the actor reads (its own encoder)."""
 
-    def __init__(self, own_dim: int, neigh_dim: int, cfg: ModelConfig, future_dim: int = 0):
+    def __init__(self, own_dim: int, neigh_dim: int, cfg: ModelConfig):
         super().__init__()
-        self.future_dim = future_dim
-        self.encoder = NeighbourEncoder(own_dim + future_dim, neigh_dim + future_dim, cfg.embed, cfg.heads,
-                                        cfg.hidden, cfg.layers, cfg.activation)
+        self.encoder = NeighbourEncoder(own_dim, neigh_dim, cfg.embed, cfg.heads, cfg.hidden, cfg.layers,
+                                        cfg.activation)
         self.value = nn.Linear(self.encoder.out_dim, 1)
 
-    def forward(self, own, neighbours, mask, own_future=None, neighbour_future=None):
-        if self.future_dim:
-            own = torch.cat([own, own_future], -1)
-            neighbours = torch.cat([neighbours, neighbour_future], -1)
+    def forward(self, own, neighbours, mask):
         return self.value(self.encoder(own, neighbours, mask))
 
 
@@ -155,10 +146,8 @@ def make_actor(own_dim: int, neigh_dim: int, action_dim: int, cfg: ModelConfig =
     )
 
 
-def make_critic(own_dim: int, neigh_dim: int, cfg: ModelConfig = ModelConfig(), future_dim: int = 0) -> ValueOperator:
-    """The critic; ``future_dim`` > 0 makes it asymmetric (it also reads the environment's look-ahead keys)."""
-    keys = [OWN, NEIGH, NMASK] + ([OWN_FUTURE, NEIGH_FUTURE] if future_dim else [])
-    return ValueOperator(CriticNet(own_dim, neigh_dim, cfg, future_dim), in_keys=keys, out_keys=[VALUE])
+def make_critic(own_dim: int, neigh_dim: int, cfg: ModelConfig = ModelConfig()) -> ValueOperator:
+    return ValueOperator(CriticNet(own_dim, neigh_dim, cfg), in_keys=[OWN, NEIGH, NMASK], out_keys=[VALUE])
 
 
 # --- checkpoints --------------------------------------------------------------------------------------------

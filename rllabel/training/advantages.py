@@ -17,7 +17,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.objectives.value.functional import generalized_advantage_estimate
 
-from rllabel.models.policy import ACTION, NMASK, NEIGH, NEIGH_FUTURE, OWN, OWN_FUTURE, VALUE
+from rllabel.models.policy import ACTION, NMASK, NEIGH, OWN, VALUE
 
 KEYS = dict(action=ACTION, sample_log_prob=("agents", "action_log_prob"), value=VALUE,
             reward=("agents", "reward"), done=("agents", "done"), terminated=("agents", "terminated"),
@@ -40,12 +40,11 @@ CHUNK = 16384
 
 
 @torch.no_grad()
-def critic_values(critic, obs: TensorDict, rows: torch.Tensor, future: bool) -> torch.Tensor:
+def critic_values(critic, obs: TensorDict, rows: torch.Tensor) -> torch.Tensor:
     """The critic's value [n, 1] of the ``rows`` (a bool index over obs's batch) of an observation tensordict."""
     net = critic.module
     own, neigh, nmask = obs[OWN[2:]][rows], obs[NEIGH[2:]][rows], obs[NMASK[2:]][rows]
-    extra = (obs[OWN_FUTURE[2:]][rows], obs[NEIGH_FUTURE[2:]][rows]) if future else ()
-    out = [net(own[s:s + CHUNK], neigh[s:s + CHUNK], nmask[s:s + CHUNK], *(e[s:s + CHUNK] for e in extra))
+    out = [net(own[s:s + CHUNK], neigh[s:s + CHUNK], nmask[s:s + CHUNK])
            for s in range(0, own.shape[0], CHUNK)]
     return torch.cat(out) if out else torch.zeros(0, 1)
 
@@ -58,12 +57,11 @@ def masked_gae(data: TensorDict, critic, gamma: float, lmbda: float) -> None:
     """
     mask = data["agents", "mask"]  # [B, T, M]
     obs, nxt = data["agents", "observation"], data["next", "agents", "observation"]
-    future = OWN_FUTURE[2:] in obs.keys(True)
     reward = data["next", "agents", "reward"]
     done = data["next", "agents", "done"]
     term = data["next", "agents", "terminated"]
     value = torch.zeros(mask.shape + (1,))
-    value[mask] = critic_values(critic, obs, mask, future)
+    value[mask] = critic_values(critic, obs, mask)
     # The next observation of step t is step t + 1's observation unless the scene was reset after t.
     env_reset = data["next", "done"].reshape(mask.shape[:2])  # [B, T]
     shift_ok = torch.zeros_like(mask)
@@ -73,7 +71,7 @@ def masked_gae(data: TensorDict, critic, gamma: float, lmbda: float) -> None:
     next_value[:, :-1] = torch.where(shift_ok[:, :-1, :, None], value[:, 1:], 0.0)
     recompute = needed & ~shift_ok
     if recompute.any():
-        next_value[recompute] = critic_values(critic, nxt, recompute, future)
+        next_value[recompute] = critic_values(critic, nxt, recompute)
     next_value = torch.where(needed[..., None], next_value, 0.0)
     adv, target = generalized_advantage_estimate(gamma, lmbda, value, next_value, reward, done, term, time_dim=1)
     m = mask[..., None]

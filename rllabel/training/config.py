@@ -75,13 +75,6 @@ class TrainConfig:
     offset_path_penalty: float = 0.0
     """rllabel's DIST-pricing reward term per metre of label motion relative to its object (0 = the paper's
     reward; see RewardConfig.offset_path_penalty)."""
-    critic_lookahead: tuple[float, ...] = ()
-    """Asymmetric critic: seconds ahead at which the critic also sees the objects' recorded positions
-    (() = the paper's critic, which sees what the actor sees)."""
-    counterfactual_horizon: int = 0
-    """rllabel's per-label advantage (residual only; 0 = PPO's GAE): each label's action is scored by the
-    exact gain in team return of replaying it alone against the force baseline's action for this many
-    decisions of the recording (LabelEnvConfig.counterfactual_horizon); the critic still learns GAE targets."""
     residual_dead_band: float = 0.0
     """Residual variant: corrections shorter than this count as zero (see LabelEnvConfig.residual_dead_band)."""
     augment: tuple[str, ...] = ()
@@ -167,7 +160,7 @@ def config_from_dict(t: dict) -> TrainConfig:
     for k in ("curriculum",):
         if k in t:
             t[k] = tuple(tuple(c) for c in t[k])
-    for k in ("yaw_range", "pitch_range", "critic_lookahead", "augment"):
+    for k in ("yaw_range", "pitch_range", "augment"):
         if k in t:
             t[k] = tuple(t[k])
     return TrainConfig(**{k: v for k, v in t.items() if k in known})

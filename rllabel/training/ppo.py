@@ -119,7 +119,7 @@ registers 'distill', the look-ahead teacher's DAgger passes); each is called as
 def faithful_config(env_cfg):
     """The paper's task for scoring: rllabel's reward variants off, the authors' fixed viewpoint."""
     return replace(env_cfg, reward=replace(env_cfg.reward, offset_path_penalty=0.0), yaw_range=(0.0, 0.0),
-                   pitch_range=(45.0, 45.0), counterfactual_horizon=0, initial_offset=0.0)
+                   pitch_range=(45.0, 45.0), initial_offset=0.0)
 
 
 def explained_variance(value: torch.Tensor, target: torch.Tensor) -> float:
@@ -168,24 +168,18 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
     residual = profile(dataset).key if cfg.residual else None
     if cfg.teacher_passes and not cfg.residual:
         raise RLLabelError("the look-ahead teacher corrects the force baseline: --teacher-passes needs --residual")
-    if cfg.counterfactual_horizon and not cfg.residual:
-        raise RLLabelError("counterfactual advantages compare with the force baseline's action: "
-                           "--counterfactual-horizon needs --residual")
     env_cfg = config_for(dataset, yaw_range=cfg.yaw_range, pitch_range=cfg.pitch_range, residual_force=residual,
                          residual_dead_band=cfg.residual_dead_band if residual else 0.0)
     if cfg.offset_path_penalty:
         env_cfg = replace(env_cfg, reward=replace(env_cfg.reward, offset_path_penalty=cfg.offset_path_penalty))
-    if cfg.critic_lookahead:
-        env_cfg = replace(env_cfg, critic_lookahead=tuple(cfg.critic_lookahead))
-    # Only the training environment replays counterfactuals; validation and distillation never need them.
-    train_env_cfg = replace(env_cfg, counterfactual_horizon=cfg.counterfactual_horizon,
-                            initial_offset=cfg.initial_offset)
+    # Only the training environment has exploring starts; validation and scoring start above the objects.
+    train_env_cfg = replace(env_cfg, initial_offset=cfg.initial_offset)
     val_ids = split_indices(dataset, "val")
     env = make_env(dataset, "train", num_envs=cfg.num_envs, seed=cfg.seed, config=train_env_cfg,
                    action_clip=cfg.model.action_clip)
     dims = dims_from_env(env)
     actor = make_actor(*dims, cfg.model)
-    critic = make_critic(dims[0], dims[1], cfg.model, env.world.future_dim)
+    critic = make_critic(dims[0], dims[1], cfg.model)
     # ML-Agents weighs the entropy averaged over the action's components; TorchRL's Normal sums them.
     entropy_per_component = 1.0 / dims[2] if cfg.model.head == "clipped-normal" else 1.0
     loss = ClipPPOLoss(actor, critic, clip_epsilon=cfg.clip, entropy_coeff=cfg.entropy * entropy_per_component,
@@ -205,8 +199,10 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
         saved = read_torch_file(ckpt_path, "training checkpoint")
         if not isinstance(saved, dict) or saved.get("format") != "rllabel-train-1":
             raise RLLabelError(f"{ckpt_path} is not an rllabel training checkpoint; start a new --out")
-        if (saved.get("dims") != list(dims) or saved.get("model") != asdict(cfg.model)
-                or tuple(saved.get("critic_lookahead", ())) != tuple(env_cfg.critic_lookahead)):
+        if saved.get("critic_lookahead"):
+            raise RLLabelError(f"{ckpt_path} was trained with rllabel's retired asymmetric critic (critic "
+                               "look-ahead); it cannot be resumed, start a new --out")
+        if saved.get("dims") != list(dims) or saved.get("model") != asdict(cfg.model):
             raise RLLabelError(f"{ckpt_path} was trained with a different model or observation; start a new --out")
         if tuple(saved.get("augment", ())) != tuple(cfg.augment):
             raise RLLabelError(f"{ckpt_path} was trained with augmentation {list(saved.get('augment', ()))}, "
@@ -229,7 +225,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
             "step": state["step"], "iteration": state["iteration"], "best": state["best"],
             "wall_s": state["wall_s"], "torch_rng": torch.get_rng_state(),
             "np_rng": json.dumps(env.world.rng.bit_generator.state),
-            "critic_lookahead": list(env_cfg.critic_lookahead), "augment": list(cfg.augment),
+            "augment": list(cfg.augment),
             "warm_start_done": state["warm_start_done"],
         }, ckpt_path)
 
@@ -315,8 +311,6 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
             mask = data["agents", "mask"]
             data.set(("next", "agents", "reward"), data["next", "agents", "reward"] * cfg.reward_scale)
             masked_gae(data, critic, cfg.gamma, cfg.lmbda)  # TorchRL's GAE, the critic only where it counts
-            if cfg.counterfactual_horizon:  # each label's own, exact gain replaces GAE's estimate
-                data.set(("agents", "advantage"), data["next", "agents", "info", "counterfactual"] * cfg.reward_scale)
             pending.append(TensorDict({"agents": data["agents"][mask]}, batch_size=[int(mask.sum())]))
             timing["gae_s"] += time.perf_counter() - t_gae
             pending_n += int(mask.sum())
@@ -397,7 +391,6 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                     state["best"] = val["objective"]
                     atomic_save(policy_state(actor, dims, cfg.model, dataset.name, {
                         "critic": critic.state_dict(), **policy_env(env_cfg, dataset),
-                        "critic_lookahead": list(env_cfg.critic_lookahead),
                         "train": {"step": state["step"], "iteration": state["iteration"], "seed": cfg.seed,
                                   "wall_s": state["wall_s"], "val": val}}), out / BEST_FILE)
             if writer is None:

@@ -32,16 +32,13 @@ def collect_force_demos(dataset, env_cfg, gamma: float, repeats: int = 1, seed: 
         policy = _ZeroCorrection()
     else:
         policy = ForceBaseline(env_cfg, TUNED[profile(dataset).key])
-    log = DecisionLog(critic_future=True)
+    log = DecisionLog()
     rollout(world, policy, [log], scene_ids=np.arange(world.num_envs))
     valid = log.stacked("agent_mask")
     ret = discounted_returns(log.stacked("reward"), valid, gamma)
     out = {name: torch.from_numpy(log.stacked(key)[valid]) for name, key in (
         ("own", "own"), ("neighbours", "neighbours"), ("neighbour_mask", "neighbour_mask"), ("action", "action"))}
     out["return"] = torch.from_numpy(ret[valid])
-    if log.cols["own_future"]:  # the asymmetric critic's look-ahead, when the configuration has one
-        out["own_future"] = torch.from_numpy(log.stacked("own_future")[valid])
-        out["neighbour_future"] = torch.from_numpy(log.stacked("neighbour_future")[valid])
     return out
 
 
@@ -86,8 +83,7 @@ def _fit(actor_net, critic_net, opt, params, demos, target, ret, ret_scale, gen,
         idx = torch.randint(0, n, (min(batch, n),), generator=gen)
         loc, _ = actor_net(demos["own"][idx], demos["neighbours"][idx], demos["neighbour_mask"][idx])
         bc = ((actor_net.mean_action(loc) - target[idx]) ** 2).mean()
-        future = (demos["own_future"][idx], demos["neighbour_future"][idx]) if "own_future" in demos else ()
-        v = critic_net(demos["own"][idx], demos["neighbours"][idx], demos["neighbour_mask"][idx], *future)
+        v = critic_net(demos["own"][idx], demos["neighbours"][idx], demos["neighbour_mask"][idx])
         vl = (((v - ret[idx]) / ret_scale) ** 2).mean()
         opt.zero_grad()
         (bc + vl).backward()

@@ -86,3 +86,18 @@ def test_vectorised_weights_match_scalar_weights():
         label_repulsion=np.array([4.0, 1.0]), gain=np.array([2.0, 5.0]))), [0, 1])
     b = run_quick(make_world([scene], "court", CFG), ForceBaseline(CFG, ForceWeights(label_repulsion=1.0, gain=5.0)), [0])
     assert np.isclose(a["OCC"][1], b["OCC"][0]) and np.isclose(a["DIST_m"][1], b["DIST_m"][0])
+
+
+def test_force_tuner_scores_each_setting_with_the_objective():
+    """``python -m rllabel.baselines.tune_force``'s search on a small synthetic set: every setting gets the
+    pooled objective OCC + INT + 0.01 DIST, and the best is the minimum."""
+    from rllabel.baselines.tune_force import tune
+    from rllabel.data import load_dataset
+    from rllabel.geometry.metrics import objective
+
+    ds = load_dataset("synthetic-court")
+    record_ = tune(ds, num_settings=2, per_batch=3, log=lambda *_: None)
+    assert len(record_["results"]) == 3  # the default weights and two samples
+    for r in record_["results"]:
+        assert r["objective"] == objective(r["OCC"], r["INT"], r["DIST_m"])
+    assert record_["best"]["objective"] == min(r["objective"] for r in record_["results"])

@@ -49,7 +49,7 @@ def test_synthetic_campus_gets_the_stu_force_weights_everywhere():
 
 @pytest.mark.parametrize("dataset", ["nba", "stu"])
 def test_env_config_round_trips_through_json(dataset):
-    cfg = env_config(dataset, critic_lookahead=(0.5, 1.0), yaw_range=(-30.0, 30.0))
+    cfg = env_config(dataset, ray_grid=(-0.4, 0.0, 0.4), yaw_range=(-30.0, 30.0))
     again = LabelEnvConfig.from_dict(json.loads(json.dumps(cfg.to_dict())))
     assert again == cfg and isinstance(again.layout.object_box, tuple)
 

@@ -184,31 +184,6 @@ def test_residual_variant_with_zero_correction_is_the_force_baseline():
     assert env.observation_spec["agents", "observation", "own"].shape[-1] == 56
 
 
-def test_asymmetric_critic_lookahead(small_scenes):
-    """The critic-only look-ahead is where the objects really will be, in the ray space of the self
-    features, and it leaves the actor's observation unchanged."""
-    from rllabel.envs.observations import SELF_DIM
-    from rllabel.evaluation.rollout import make_world
-
-    check_env_specs(_env(small_scenes, critic_lookahead=(0.2, 0.5)))
-    td = _env(small_scenes, critic_lookahead=(0.2, 0.5)).reset()
-    assert td["agents", "observation", "own_future"].shape[-1] == 6
-    assert td["agents", "observation", "neighbour_future"].shape[-2:] == (15, 6)
-    assert torch.equal(_env(small_scenes).reset()["agents", "observation", "own"], td["agents", "observation", "own"])
-
-    # Labels that never move (zero actions): 0.5 s later the own object is where the look-ahead said.
-    world = make_world(small_scenes[:1], "court", env_config("nba", critic_lookahead=(0.5,)))
-    world.reset(scene_ids=np.array([0]))
-    label_now = world.obs.self_features[..., 0:3].copy()
-    future = world.obs.own_future.copy()
-    for _ in range(5):  # 5 decisions of 0.1 s
-        world.step(np.zeros((1, world.num_slots, 2)))
-    later = world.obs.self_features[..., :SELF_DIM]
-    object_later = later[..., 0:3] + later[..., 9:12]  # label ray position + (object - label)
-    pres = world.obs.present[0]
-    assert np.allclose(future[0][pres], (object_later - label_now)[0][pres], atol=1e-9)
-
-
 def test_k_d_tree_neighbours_equal_the_all_pairs_ones():
     """Large single scenes (a deployed placer) take the k-d tree path; it finds the same K nearest."""
     from rllabel.envs.observations import KD_TREE_MIN_LABELS, _nearest_dense, _nearest_kd

@@ -156,38 +156,3 @@ def test_distillation_only_run_writes_a_policy_and_resumes_by_pass(tmp_path):
 def test_distillation_needs_the_residual_variant(tmp_path):
     with pytest.raises(RLLabelError, match="--residual"):
         train(crowd(), _tiny(teacher_passes=1), tmp_path, progress=False, tensorboard=False)
-
-
-def test_counterfactual_gain_is_the_replayed_difference():
-    from dataclasses import replace
-
-    ds = crowd()
-    cfg = replace(RESIDUAL, counterfactual_horizon=3)
-    world = make_world(ds.scenes[:2], "court", cfg)
-    world.reset(scene_ids=np.arange(2))
-    corr = np.random.default_rng(1).uniform(-0.6, 0.6, (2, world.num_slots, 2))
-    cf = world.step(corr).counterfactual
-    assert cf.shape == (2, world.num_slots)
-    # Label 1 of scene 0 alone, against nobody deviating, in fresh worlds without counterfactuals.
-    returns = []
-    for deviate in (False, True):
-        probe = make_world(ds.scenes[:2], "court", RESIDUAL)
-        probe.reset(scene_ids=np.arange(2))
-        a = np.zeros_like(corr)
-        if deviate:
-            a[0, 1] = corr[0, 1]
-        total = 0.0
-        for _ in range(3):
-            total += probe.step(a).reward[0].sum()
-            a = np.zeros_like(a)
-        returns.append(total)
-    assert cf[0, 1] == pytest.approx(returns[1] - returns[0], abs=1e-9)
-    assert cf[0, 1] != 0.0
-
-
-def test_counterfactual_advantages_train(tmp_path):
-    summary = train(crowd(), _tiny(residual=True, counterfactual_horizon=2), tmp_path, progress=False,
-                    tensorboard=False)
-    assert summary["iterations"] == 2 and (tmp_path / "best.pt").is_file()
-    with pytest.raises(RLLabelError, match="--residual"):
-        train(crowd(), _tiny(counterfactual_horizon=2), tmp_path / "direct", progress=False, tensorboard=False)

@@ -172,28 +172,23 @@ def test_bench_train_reports_throughput():
     assert "simulation / observation / inference" in format_train(result)
 
 
-def test_asymmetric_critic_trains_and_its_heatmap_replays(tmp_path):
-    """--critic-lookahead: the critic reads the look-ahead, the actor does not (the policy loads and runs on
-    the plain observation), a resume with another look-ahead is refused, and the heatmap replays it."""
-    from dataclasses import replace
-
+def test_checkpoints_of_the_retired_asymmetric_critic_are_refused_clearly(tmp_path):
+    """Runs made with the asymmetric critic (a look-ahead of the recorded future, retired) cannot be resumed,
+    and their value heatmap cannot be computed: each says so in one line."""
     from rllabel.errors import RLLabelError
     from rllabel.evaluation.heatmap import value_heatmap
 
     ds = crowd()
-    cfg = _tiny(critic_lookahead=(0.3, 1.0), warm_start_steps=10)
-    summary = train(ds, cfg, tmp_path, progress=False, tensorboard=False)
-    assert summary["iterations"] == 2
-    state = torch.load(tmp_path / "best.pt", weights_only=True)
-    assert state["critic_lookahead"] == [0.3, 1.0]
-    policy = load_policy(tmp_path / "best.pt", env_config("nba"))
-    m = run_quick(make_world(ds.scenes[:2], ds.kind, env_config("nba")), policy, np.arange(2))
-    assert np.isfinite(m["OCC"]).all()
-    hm = value_heatmap(str(tmp_path / "best.pt"), ds, env_config("nba"), scene=0, label=1, step=2, grid=4)
-    assert np.isfinite(hm["values"]).all()
-    with pytest.raises(RLLabelError, match="different model or observation"):
-        train(ds, replace(cfg, critic_lookahead=(), total_steps=cfg.total_steps * 2), tmp_path, resume=True,
-              progress=False, tensorboard=False)
+    cfg = _tiny()
+    train(ds, cfg, tmp_path, progress=False, tensorboard=False)
+    for name in ("checkpoint.pt", "best.pt"):
+        state = torch.load(tmp_path / name, weights_only=True)
+        state["critic_lookahead"] = [0.5, 1.0]
+        torch.save(state, tmp_path / name)
+    with pytest.raises(RLLabelError, match="retired asymmetric critic"):
+        train(ds, cfg, tmp_path, resume=True, progress=False, tensorboard=False)
+    with pytest.raises(RLLabelError, match="retired asymmetric critic"):
+        value_heatmap(str(tmp_path / "best.pt"), ds, env_config("nba"), scene=0, label=1, step=2, grid=4)
 
 
 def test_ctrl_c_during_the_warm_start_is_checkpointed_and_resumed(tmp_path, monkeypatch):
