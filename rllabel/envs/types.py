@@ -66,8 +66,8 @@ class Samples:
     """[B, S, M, R] first target of each occlusion ray (see geometry.occlusion)."""
     crossings: np.ndarray
     """[B, S, M] leader lines crossed."""
-    first_hit_own: np.ndarray | None = None
-    """[B, S, M, R] the same rays with each label's own object a target too (when the reward counts it)."""
+    covers_own: np.ndarray | None = None
+    """[B, S, M] bool: a ray of the label hits its own object (computed only when the reward counts it)."""
 
 
 @dataclass

@@ -230,8 +230,9 @@ class LabelWorld:
             prof["geometry_s"] = prof.get("geometry_s", 0.0) + time.perf_counter() - t0
         rw = cfg.reward
         # Covers something behind it (its own object too, where the reward counts it, as the authors' does).
-        cover_any = (samples.first_hit if samples.first_hit_own is None else samples.first_hit_own) >= 0
-        n_occ = cover_any.any(-1).astype(np.int64)  # covers something behind it
+        cover_any = samples.first_hit >= 0
+        covers = cover_any.any(-1) if samples.covers_own is None else cover_any.any(-1) | samples.covers_own
+        n_occ = covers.astype(np.int64)  # covers something behind it
         n_occ += self._covered(samples.first_hit)  # is covered by a label in front
         n_int = samples.crossings
         r_occ = np.where(n_occ > 0, -rw.occlusion_penalty * n_occ, rw.occlusion_bonus) * pres
@@ -335,15 +336,15 @@ class LabelWorld:
             state = SceneState(lab.reshape(n * s, m, 3), obj.reshape(n * s, m, 2), pres.reshape(n * s, m))
             proj = project_state(cam, state, lay)
             t0 = time.perf_counter()
-            hits = first_hits(cam, state, lay, proj, grid=self.config.ray_grid, with_own=own)
-            hits, hits_own = hits if own else (hits, None)
+            hits = first_hits(cam, state, lay, proj, grid=self.config.ray_grid, own_any=own)
+            hits, covers_own = hits if own else (hits, None)
             t1 = time.perf_counter()
             cross = crossing_counts(proj.label_tan, proj.object_tan, state.present)
             if prof is not None:  # thread time (threads overlap): only the ratio of the two is used
                 prof.setdefault("_rays_thread", []).append(t1 - t0)
                 prof.setdefault("_crossings_thread", []).append(time.perf_counter() - t1)
             out = (hits.reshape(n, s, m, -1), cross.reshape(n, s, m))
-            return out + (hits_own.reshape(n, s, m, -1),) if own else out
+            return out + (covers_own.reshape(n, s, m),) if own else out
 
         parts = self._parallel(geometry, object_pos, label_pos, present)
         return Samples(object_pos, present, offsets, rel_vel, label_pos, *parts)

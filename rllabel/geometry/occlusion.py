@@ -127,11 +127,15 @@ def first_hits(
     proj: Projected | None = None,
     grid: tuple[float, ...] = DEFAULT_GRID,
     with_own: bool = False,
+    own_any: bool = False,
 ):
     """First target hit by each of each label's grid rays.
 
     Returns ``first_hit`` [B, N, G*G] (own object never counted) and, when ``with_own`` is set, a second
-    array in which each label's own object is a target too (the authors' code as written).
+    array in which each label's own object is a target too (the authors' code as written). With
+    ``own_any``, the second array is instead [B, N] bool: some ray of the label hits its own object (all
+    the reward needs, since a label covers something, its own object included, iff ``first_hit`` has a hit
+    or this is set; much cheaper than resolving every ray twice).
     """
     proj = project_state(cam, state, layout) if proj is None else proj
     b, n = state.present.shape
@@ -164,7 +168,7 @@ def first_hits(
     eye = np.eye(n, dtype=bool)[None]
     cand_lab = overlap(pan_lo, pan_hi) & both & ~eye & (d_l[:, None, :] + rho > d_l[:, :, None] - rho)
     cand_obj = overlap(box_lo, box_hi) & both & (box_dmax[:, None, :] > d_l[:, :, None] - rho)
-    if not with_own:
+    if not (with_own or own_any):
         cand_obj &= ~eye
 
     # Rays are written from the camera: the ray of label i through grid offset (ox, oy) is cam + s * D with
@@ -210,6 +214,8 @@ def first_hits(
     size = b * n * nr
     if not ids:
         empty = np.full((b, n, nr), -1, np.int64)
+        if own_any:
+            return empty, np.zeros((b, n), bool)
         return (empty, empty.copy()) if with_own else empty
     ids, params, flat = np.concatenate(ids), np.concatenate(params), np.concatenate(flat)
 
@@ -226,6 +232,10 @@ def first_hits(
     src = (flat // nr) % n
     not_own = ids != (n + src)
     hits = resolve(not_own)
+    if own_any:
+        covers_own = np.zeros(b * n, bool)
+        covers_own[flat[~not_own] // nr] = True
+        return hits, covers_own.reshape(b, n)
     if with_own:
         return hits, resolve(np.ones_like(not_own))
     return hits
