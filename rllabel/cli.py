@@ -157,13 +157,16 @@ def cmd_train(args) -> None:
         if recorded:
             args.dataset = recorded
     ds = _load(args.dataset)
+    if args.controlled is not None and (args.controlled < 1 or args.no_curriculum):
+        raise RLLabelError("--controlled N needs N >= 1 and cannot be combined with --no-curriculum")
     overrides = {k: v for k, v in {
         "total_steps": args.total_steps, "num_envs": args.num_envs, "horizon": args.horizon,
         "warm_start_steps": args.warm_start, "eval_every": args.eval_every, "minibatch": args.minibatch,
         "epochs": args.epochs, "lr": args.lr, "gamma": args.gamma, "lmbda": args.lmbda,
         "buffer_size": args.buffer_size,
         "clip_value": False if args.no_value_clip else None, "residual": True if args.residual else None,
-        "curriculum": ((0.0, 10 ** 6),) if args.no_curriculum else None, "workers": args.workers,
+        "curriculum": ((0.0, 10 ** 6),) if args.no_curriculum else ((0.0, args.controlled),) if args.controlled
+        else None, "workers": args.workers,
         "threads": args.threads, "init_from": args.init_from, "initial_offset": args.initial_offset,
         "offset_path_penalty": args.offset_path_penalty,
         "teacher_passes": args.teacher_passes, "teacher_prediction": args.teacher,
@@ -432,6 +435,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "F x the label square (0 = above its object, the paper's)")
     tr.add_argument("--init-log-std", type=float, default=None, help="initial policy log std (authors: 0)")
     tr.add_argument("--no-curriculum", action="store_true", help="control every label from the start")
+    tr.add_argument("--controlled", type=int, default=None, metavar="N",
+                    help="control N labels per scene for the whole run instead of the curriculum (the rest stay "
+                         "above their objects)")
     tr.add_argument("--workers", type=int, default=None, help="collector processes (TorchRL MultiSyncCollector)")
     tr.add_argument("--threads", type=int, default=None, help="torch threads (1 when several runs share the cores)")
     tr.add_argument("--no-progress", action="store_true", help="no live progress bar (logs still written)")

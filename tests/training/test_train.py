@@ -75,12 +75,16 @@ def test_cli_train_runs_and_reports(tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "rllabel.cli", "train", "--dataset", "synthetic-court", "--total-steps", "600",
          "--num-envs", "2", "--horizon", "10", "--minibatch", "256", "--embed", "16", "--hidden", "32",
-         "--eval-every", "1", "--out", str(out), "--no-progress"],
+         "--eval-every", "1", "--out", str(out), "--no-progress", "--controlled", "2"],
         capture_output=True, text=True, timeout=600,
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "trained" in proc.stdout and (out / "best.pt").is_file()
     assert json.loads((out / "summary.json").read_text())["steps"] >= 600
+    assert json.loads((out / "config.json").read_text())["train"]["curriculum"] == [[0.0, 2]]
+    both = subprocess.run([sys.executable, "-m", "rllabel.cli", "train", "--controlled", "1", "--no-curriculum",
+                           "--out", str(tmp_path / "both")], capture_output=True, text=True, timeout=120)
+    assert both.returncode == 2 and "--controlled" in both.stderr and "Traceback" not in both.stderr
     bad = subprocess.run([sys.executable, "-m", "rllabel.cli", "train", "--resume", str(tmp_path / "none")],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr and "nothing to resume" in bad.stderr
