@@ -181,6 +181,8 @@ def cmd_train(args) -> None:
         cfg = replace(cfg, model=replace(cfg.model, embed=args.embed or cfg.model.embed, hidden=args.hidden or cfg.model.hidden))
     if args.init_log_std is not None:
         cfg = replace(cfg, model=replace(cfg.model, init_log_std=args.init_log_std))
+    if args.input_norm:
+        cfg = replace(cfg, model=replace(cfg.model, input_norm=True))
     if args.resume:
         import json
         from pathlib import Path
@@ -434,6 +436,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="rllabel's exploring starts: training episodes start every label at a random offset within "
                          "F x the label square (0 = above its object, the paper's)")
     tr.add_argument("--init-log-std", type=float, default=None, help="initial policy log std (authors: 0)")
+    tr.add_argument("--input-norm", action="store_true",
+                    help="rllabel's option: standardise the networks' inputs by statistics measured once on the train "
+                         "scenes (the authors' trainer does not normalise)")
     tr.add_argument("--no-curriculum", action="store_true", help="control every label from the start")
     tr.add_argument("--controlled", type=int, default=None, metavar="N",
                     help="control N labels per scene for the whole run instead of the curriculum (the rest stay "

@@ -35,6 +35,7 @@ import torch
 from torch import nn
 
 from rllabel.errors import RLLabelError
+from rllabel.models.encoder import NORM_CLIP
 from rllabel.runtime.policy import INPUT_NAMES, ONNX_FORMAT, OUTPUT_NAME  # one definition for both sides
 
 PARITY_TOL = 1e-5
@@ -66,10 +67,17 @@ class DeterministicActor(nn.Module):
         self.heads = att.num_heads
         self.embed = att.embed_dim
         self.neigh_dim = self.neighbour_embed[0].in_features - self.embed
+        self.input_norm = bool(getattr(enc, "input_norm", False))
+        if self.input_norm:  # the encoder's fixed input standardisation (the same tensors)
+            for name in ("own_shift", "own_scale", "neighbour_shift", "neighbour_scale"):
+                self.register_buffer(name, getattr(enc, name))
 
     def forward(self, own: torch.Tensor, neighbours: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         e, h = self.embed, self.heads
         d = e // h
+        if self.input_norm:
+            own = ((own - self.own_shift) / self.own_scale).clamp(-NORM_CLIP, NORM_CLIP)
+            neighbours = ((neighbours - self.neighbour_shift) / self.neighbour_scale).clamp(-NORM_CLIP, NORM_CLIP)
         e_self = self.self_embed(own)  # [N, E]
         # The neighbour MLP's first layer reads cat([neighbour, e_self]); splitting its weight avoids
         # materialising the [N, K, 13 + E] concatenation (same arithmetic up to summation order).

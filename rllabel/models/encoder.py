@@ -17,6 +17,11 @@ import torch
 from torch import nn
 
 
+NORM_CLIP = 5.0
+"""Standardised inputs are clipped to this many standard deviations (as ML-Agents' normaliser does)."""
+NORM_MIN_STD = 1e-3
+"""Floor of a feature's scale, so that a constant feature is not blown up."""
+
 ACTIVATIONS = {"relu": nn.ReLU, "swish": nn.SiLU}
 """Hidden activations: 'swish' (x * sigmoid(x)) is what the authors' ML-Agents networks use."""
 
@@ -36,8 +41,13 @@ class NeighbourEncoder(nn.Module):
     """Self + masked neighbour attention -> a fixed-size embedding per label."""
 
     def __init__(self, self_dim: int, neighbour_dim: int, embed: int = 128, heads: int = 4, hidden: int = 256,
-                 layers: int = 2, activation: str = "relu"):
+                 layers: int = 2, activation: str = "relu", input_norm: bool = False):
         super().__init__()
+        self.input_norm = input_norm
+        if input_norm:  # fixed per-feature shift and scale, set once from data (see set_input_norm)
+            for name, dim in (("own", self_dim), ("neighbour", neighbour_dim)):
+                self.register_buffer(f"{name}_shift", torch.zeros(dim))
+                self.register_buffer(f"{name}_scale", torch.ones(dim))
         self.self_embed = mlp([self_dim, embed], activation=activation)
         self.neighbour_embed = mlp([neighbour_dim + embed, embed], activation=activation)
         self.attention = nn.MultiheadAttention(embed, heads, batch_first=True)
@@ -45,7 +55,23 @@ class NeighbourEncoder(nn.Module):
         self.head = mlp([2 * embed] + [hidden] * layers, activation=activation)
         self.out_dim = hidden
 
+    def normalise(self, own: torch.Tensor, neighbours: torch.Tensor):
+        """Inputs as the embeddings read them: standardised and clipped to +-NORM_CLIP with ``input_norm``."""
+        if not self.input_norm:
+            return own, neighbours
+        own = ((own - self.own_shift) / self.own_scale).clamp(-NORM_CLIP, NORM_CLIP)
+        neighbours = ((neighbours - self.neighbour_shift) / self.neighbour_scale).clamp(-NORM_CLIP, NORM_CLIP)
+        return own, neighbours
+
+    @torch.no_grad()
+    def set_input_norm(self, own_mean, own_std, neighbour_mean, neighbour_std) -> None:
+        """Fix the standardisation to these per-feature statistics (scales floored at NORM_MIN_STD)."""
+        self.own_shift.copy_(torch.as_tensor(own_mean)); self.own_scale.copy_(torch.as_tensor(own_std).clamp_min(NORM_MIN_STD))
+        self.neighbour_shift.copy_(torch.as_tensor(neighbour_mean))
+        self.neighbour_scale.copy_(torch.as_tensor(neighbour_std).clamp_min(NORM_MIN_STD))
+
     def forward(self, own: torch.Tensor, neighbours: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        own, neighbours = self.normalise(own, neighbours)
         lead = own.shape[:-1]
         own = own.reshape(-1, own.shape[-1])
         k = neighbours.shape[-2]

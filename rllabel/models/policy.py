@@ -56,6 +56,10 @@ class ModelConfig:
     head: str = "clipped-normal"
     """'clipped-normal' (ML-Agents: Gaussian sample x, environment action clip(x, -3, 3) / 3) or
     'tanh-normal' (a TanhNormal whose samples already lie in [-1, 1])."""
+    input_norm: bool = False
+    """rllabel's option (the authors' YAML has ``normalize: False``): standardise every input feature by
+    fixed statistics measured once on the train scenes before training, as part of the networks (so the
+    checkpoint, the ONNX export and the runtime carry it)."""
 
     def __post_init__(self):
         if self.head not in HEADS:
@@ -86,7 +90,7 @@ class ActorNet(nn.Module):
     def __init__(self, own_dim: int, neigh_dim: int, action_dim: int, cfg: ModelConfig):
         super().__init__()
         self.encoder = NeighbourEncoder(own_dim, neigh_dim, cfg.embed, cfg.heads, cfg.hidden, cfg.layers,
-                                        cfg.activation)
+                                        cfg.activation, cfg.input_norm)
         self.loc = nn.Linear(self.encoder.out_dim, action_dim)
         nn.init.zeros_(self.loc.bias)
         if cfg.head == "clipped-normal":  # ML-Agents: Kaiming-normal kernel scaled by 0.2
@@ -115,7 +119,7 @@ class CriticNet(nn.Module):
     def __init__(self, own_dim: int, neigh_dim: int, cfg: ModelConfig):
         super().__init__()
         self.encoder = NeighbourEncoder(own_dim, neigh_dim, cfg.embed, cfg.heads, cfg.hidden, cfg.layers,
-                                        cfg.activation)
+                                        cfg.activation, cfg.input_norm)
         self.value = nn.Linear(self.encoder.out_dim, 1)
 
     def forward(self, own, neighbours, mask):

@@ -231,6 +231,13 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
 
     if cfg.init_from and not resume:
         init_from_checkpoint(actor, critic, cfg, dims, log)
+    elif cfg.model.input_norm and not resume:  # a resumed run's statistics come back with its weights
+        from rllabel.training.warm_start import observation_stats
+
+        stats = observation_stats(dataset, env_cfg, seed=cfg.seed)
+        for net in (actor_net(actor), critic.module):
+            net.encoder.set_input_norm(*stats)
+        log("input standardisation fixed from the tuned force baseline's observations on the train scenes")
     # Behaviour-cloning updates still to do: all of them in a new run, the rest after an interrupted one.
     state["warm_start_done"] = int(saved.get("warm_start_done", cfg.warm_start_steps)) if resume and ckpt_path.is_file() else 0
     remaining = cfg.warm_start_steps - state["warm_start_done"]

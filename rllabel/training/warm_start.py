@@ -42,6 +42,17 @@ def collect_force_demos(dataset, env_cfg, gamma: float, repeats: int = 1, seed: 
     return out
 
 
+def observation_stats(dataset, env_cfg, seed: int = 0) -> tuple[torch.Tensor, ...]:
+    """Per-feature mean and standard deviation of the own and the neighbour features that a policy sees,
+    over the controlled labels (and their real neighbours) of one pass of the tuned force baseline over the
+    train scenes: the fixed input standardisation of ``ModelConfig.input_norm``. The force baseline moves
+    the labels about as a trained policy does, unlike labels left above their objects."""
+    demos = collect_force_demos(dataset, env_cfg, gamma=0.0, seed=seed)
+    own = demos["own"].double()
+    nb = demos["neighbours"][demos["neighbour_mask"]].double()
+    return (own.mean(0).float(), own.std(0).float(), nb.mean(0).float(), nb.std(0).float())
+
+
 class _ZeroCorrection:
     output, control_period, square_half, name = "action", DECISION_PERIOD, None, "zero-correction"
 
