@@ -120,3 +120,37 @@ def test_residual_policies_are_refused_clearly(tmp_path):
 
     with pytest.raises(RLLabelError, match="residual policy"):
         export_onnx(path, tmp_path / "x.onnx")
+
+
+def test_input_standardisation_is_part_of_the_network_and_of_its_export(tmp_path):
+    """``ModelConfig.input_norm``: the encoder standardises its inputs by the fixed statistics it holds (the
+    same as feeding standardised, clipped inputs to the network without it), and the ONNX file computes it."""
+    import torch
+
+    from rllabel.models.encoder import NORM_CLIP
+    from rllabel.models.policy import actor_net
+
+    from runtime_helpers import TINY
+
+    cfg = ModelConfig(**{**TINY.__dict__, "input_norm": True})
+    torch.manual_seed(0)
+    actor = make_actor(*DIMS, cfg)
+    plain = make_actor(*DIMS, TINY)
+    plain.load_state_dict({k: v for k, v in actor.state_dict().items() if "shift" not in k and "scale" not in k})
+    net = actor_net(actor)
+    net.loc.weight.data.mul_(100.0)
+    actor_net(plain).loc.weight.data.mul_(100.0)
+    rng = np.random.default_rng(1)
+    stats = []
+    for dim in DIMS[:2]:  # (mean, std) of the own features, then of the neighbour features
+        stats += [torch.tensor(rng.normal(0, 0.3, dim), dtype=torch.float32),
+                  torch.tensor(rng.uniform(0.02, 0.5, dim), dtype=torch.float32)]
+    net.encoder.set_input_norm(*stats)
+    own, neigh, mask = random_inputs(rng, 6, 15, DIMS[0], DIMS[1])
+    z_own = np.clip((own - stats[0].numpy()) / stats[1].numpy(), -NORM_CLIP, NORM_CLIP).astype(np.float32)
+    z_nb = np.clip((neigh - stats[2].numpy()) / stats[3].numpy(), -NORM_CLIP, NORM_CLIP).astype(np.float32)
+    np.testing.assert_allclose(torch_actions(actor, own, neigh, mask), torch_actions(plain, z_own, z_nb, mask),
+                               atol=1e-5)
+    ckpt = save_checkpoint(tmp_path / "norm.pt", actor.eval(), cfg)
+    res = export_onnx(ckpt, tmp_path / "norm.onnx")
+    assert res["max_abs_diff"] <= PARITY_TOL

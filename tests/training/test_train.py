@@ -216,3 +216,23 @@ def test_ctrl_c_during_the_warm_start_is_checkpointed_and_resumed(tmp_path, monk
     assert any("continuing the warm start after update 3 of 10" in s for s in lines)
     assert summary["iterations"] == 2
     assert torch.load(tmp_path / "checkpoint.pt", weights_only=True)["warm_start_done"] == 10
+
+
+def test_input_standardisation_is_measured_once_and_travels_with_the_run(tmp_path):
+    """--input-norm: the statistics are measured before PPO (not the identity), stay fixed during training
+    and a resume, and come back with the policy file."""
+    from dataclasses import replace
+
+    ds = crowd()
+    cfg = _tiny(model=replace(TINY, input_norm=True))
+    train(ds, cfg, tmp_path, progress=False, tensorboard=False)
+    key = "module.0.module.encoder.own_scale"
+    first = torch.load(tmp_path / "checkpoint.pt", weights_only=True)["actor"][key]
+    assert not torch.allclose(first, torch.ones_like(first)) and (first > 0).all()
+    train(ds, replace(cfg, total_steps=cfg.total_steps * 2), tmp_path, resume=True, progress=False,
+          tensorboard=False)
+    assert torch.equal(torch.load(tmp_path / "checkpoint.pt", weights_only=True)["actor"][key], first)
+    policy = load_policy(tmp_path / "best.pt", env_config("nba"))
+    assert torch.equal(policy.actor.state_dict()[key], first)
+    m = run_quick(make_world(ds.scenes[:2], ds.kind, env_config("nba")), policy, np.arange(2))
+    assert np.isfinite(m["OCC"]).all()
