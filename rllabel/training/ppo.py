@@ -202,7 +202,8 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
         if saved.get("critic_lookahead"):
             raise RLLabelError(f"{ckpt_path} was trained with rllabel's retired asymmetric critic (critic "
                                "look-ahead); it cannot be resumed, start a new --out")
-        if saved.get("dims") != list(dims) or saved.get("model") != asdict(cfg.model):
+        # Compared as configurations: a checkpoint written before a model field existed has that field's old value.
+        if saved.get("dims") != list(dims) or ModelConfig.from_dict(saved.get("model") or {}) != cfg.model:
             raise RLLabelError(f"{ckpt_path} was trained with a different model or observation; start a new --out")
         if tuple(saved.get("augment", ())) != tuple(cfg.augment):
             raise RLLabelError(f"{ckpt_path} was trained with augmentation {list(saved.get('augment', ()))}, "

@@ -6,6 +6,7 @@ import csv
 import json
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -221,8 +222,6 @@ def test_ctrl_c_during_the_warm_start_is_checkpointed_and_resumed(tmp_path, monk
 def test_input_standardisation_is_measured_once_and_travels_with_the_run(tmp_path):
     """--input-norm: the statistics are measured before PPO (not the identity), stay fixed during training
     and a resume, and come back with the policy file."""
-    from dataclasses import replace
-
     ds = crowd()
     cfg = _tiny(model=replace(TINY, input_norm=True))
     train(ds, cfg, tmp_path, progress=False, tensorboard=False)
@@ -236,3 +235,17 @@ def test_input_standardisation_is_measured_once_and_travels_with_the_run(tmp_pat
     assert torch.equal(policy.actor.state_dict()[key], first)
     m = run_quick(make_world(ds.scenes[:2], ds.kind, env_config("nba")), policy, np.arange(2))
     assert np.isfinite(m["OCC"]).all()
+
+
+def test_a_run_checkpointed_before_a_model_field_existed_still_resumes(tmp_path):
+    """A training checkpoint whose model entry lacks a field added later (here ``input_norm``) is the same
+    model: the resume goes on instead of refusing it."""
+    ds = crowd()
+    cfg = _tiny()
+    train(ds, cfg, tmp_path, progress=False, tensorboard=False)
+    state = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
+    del state["model"]["input_norm"]
+    torch.save(state, tmp_path / "checkpoint.pt")
+    summary = train(ds, replace(cfg, total_steps=cfg.total_steps * 2), tmp_path, resume=True, progress=False,
+                    tensorboard=False)
+    assert summary["steps"] >= cfg.total_steps * 2
