@@ -28,6 +28,7 @@ from rllabel.data import load_dataset
 from rllabel.envs import config_for, split_indices
 from rllabel.envs.rollout import rollout
 from rllabel.evaluation.harness import make_policy, parse_methods
+from rllabel.evaluation.quick import run_quick
 from rllabel.evaluation.rollout import make_world
 from rllabel.models.policy import actor_net
 from rllabel.training.ppo import faithful_config
@@ -96,15 +97,10 @@ class Noisy:
         return np.clip(raw + self.sigma * self.rng.standard_normal(raw.shape), -3.0, 3.0) / 3.0
 
 
-def reward_only() -> tuple:
-    totals = {"reward": 0.0, "decisions": 0}
-
-    def observe(world, step) -> None:
-        live = step.result.controlled & step.live[:, None]
-        totals["reward"] += float((step.result.reward * live).sum())
-        totals["decisions"] += int(live.sum())
-
-    return totals, observe
+def reward_per_decision(world, method) -> float:
+    """The reward per controlled label-decision of ``method`` on every scene of ``world`` (env i = scene i)."""
+    m = run_quick(world, method, np.arange(world.num_envs))
+    return float(m["reward"].sum() / max(m["decisions"].sum(), 1))
 
 
 def main(argv=None) -> None:
@@ -129,17 +125,13 @@ def main(argv=None) -> None:
         rollout(make_world(scenes, ds.kind, cfg), policy, [diag], scene_ids=np.arange(len(scenes)))
         print(f"{name}: {diag.summary()}", flush=True)
         for sigma in (float(x) for x in a.noise.split(",") if x.strip()):
-            totals, observe = reward_only()
-            rollout(make_world(scenes, ds.kind, cfg), Noisy(policy, sigma), [observe], scene_ids=np.arange(len(scenes)))
-            print(f"{name} + N(0, {sigma:g}) on the raw action: reward {totals['reward'] / totals['decisions']:+.4f}",
-                  flush=True)
+            r = reward_per_decision(make_world(scenes, ds.kind, cfg), Noisy(policy, sigma))
+            print(f"{name} + N(0, {sigma:g}) on the raw action: reward {r:+.4f}", flush=True)
         for k in (int(x) for x in a.controlled.split(",") if x.strip()):
             world = make_world(scenes, ds.kind, cfg)
             world.num_controlled = k
-            totals, observe = reward_only()
-            rollout(world, policy, [observe], scene_ids=np.arange(len(scenes)))
             print(f"{name} with {k} label(s) controlled: reward per controlled label-decision "
-                  f"{totals['reward'] / totals['decisions']:+.4f}", flush=True)
+                  f"{reward_per_decision(world, policy):+.4f}", flush=True)
 
 
 if __name__ == "__main__":

@@ -35,7 +35,7 @@ import torch
 from torch import nn
 
 from rllabel.errors import RLLabelError
-from rllabel.models.encoder import NORM_CLIP
+from rllabel.models.encoder import standardise
 from rllabel.runtime.policy import INPUT_NAMES, ONNX_FORMAT, OUTPUT_NAME  # one definition for both sides
 
 PARITY_TOL = 1e-5
@@ -76,8 +76,8 @@ class DeterministicActor(nn.Module):
         e, h = self.embed, self.heads
         d = e // h
         if self.input_norm:
-            own = ((own - self.own_shift) / self.own_scale).clamp(-NORM_CLIP, NORM_CLIP)
-            neighbours = ((neighbours - self.neighbour_shift) / self.neighbour_scale).clamp(-NORM_CLIP, NORM_CLIP)
+            own = standardise(own, self.own_shift, self.own_scale)
+            neighbours = standardise(neighbours, self.neighbour_shift, self.neighbour_scale)
         e_self = self.self_embed(own)  # [N, E]
         # The neighbour MLP's first layer reads cat([neighbour, e_self]); splitting its weight avoids
         # materialising the [N, K, 13 + E] concatenation (same arithmetic up to summation order).

@@ -231,7 +231,9 @@ class LabelWorld:
         rw = cfg.reward
         # Covers something behind it (its own object too, where the reward counts it, as the authors' does).
         cover_any = samples.first_hit >= 0
-        covers = cover_any.any(-1) if samples.covers_own is None else cover_any.any(-1) | samples.covers_own
+        covers = cover_any.any(-1)
+        if samples.covers_own is not None:
+            covers |= samples.covers_own
         n_occ = covers.astype(np.int64)  # covers something behind it
         n_occ += self._covered(samples.first_hit)  # is covered by a label in front
         n_int = samples.crossings

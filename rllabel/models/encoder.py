@@ -22,6 +22,13 @@ NORM_CLIP = 5.0
 NORM_MIN_STD = 1e-3
 """Floor of a feature's scale, so that a constant feature is not blown up."""
 
+
+
+def standardise(x: torch.Tensor, shift: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
+    """(x - shift) / scale, clipped to +-NORM_CLIP: the input standardisation (the encoder and its export)."""
+    return ((x - shift) / scale).clamp(-NORM_CLIP, NORM_CLIP)
+
+
 ACTIVATIONS = {"relu": nn.ReLU, "swish": nn.SiLU}
 """Hidden activations: 'swish' (x * sigmoid(x)) is what the authors' ML-Agents networks use."""
 
@@ -59,9 +66,8 @@ class NeighbourEncoder(nn.Module):
         """Inputs as the embeddings read them: standardised and clipped to +-NORM_CLIP with ``input_norm``."""
         if not self.input_norm:
             return own, neighbours
-        own = ((own - self.own_shift) / self.own_scale).clamp(-NORM_CLIP, NORM_CLIP)
-        neighbours = ((neighbours - self.neighbour_shift) / self.neighbour_scale).clamp(-NORM_CLIP, NORM_CLIP)
-        return own, neighbours
+        return (standardise(own, self.own_shift, self.own_scale),
+                standardise(neighbours, self.neighbour_shift, self.neighbour_scale))
 
     @torch.no_grad()
     def set_input_norm(self, own_mean, own_std, neighbour_mean, neighbour_std) -> None:
