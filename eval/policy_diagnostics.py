@@ -7,6 +7,8 @@ faithful_config``), it prints:
 * per label-frame: how often the label covers something (its own object counted, as the reward does), how
   often another label covers it, and its leader-line crossings;
 * how often the label sits at the edge of its square on each axis (|offset| > 96 % of the half-size);
+* what its actions look like per axis: the share below the no-move threshold (no impulse), the share at full
+  strength (|a| >= 0.99, the raw action clipped) and the mean |a|;
 * the reward when N(0, sigma) noise is added to the method's raw action before clip(x, -3, 3) / 3 (what a
   Gaussian policy's exploration does to it; ``--noise``);
 * the reward per controlled label-decision with only K labels controlled, the rest left above their
@@ -37,8 +39,10 @@ from rllabel.training.ppo import faithful_config
 class Diagnostics:
     """Observer: reward terms, covers / covered / crossings per label-frame and edge occupancy."""
 
-    def __init__(self, square_half: float):
+    def __init__(self, square_half: float, no_move_threshold: float):
         self.edge = 0.96 * square_half
+        self.still = no_move_threshold
+        self.actions = np.zeros(3)  # still, full strength, |a| (summed over controlled label-decisions and axes)
         self.terms = np.zeros(3)
         self.decisions = 0
         self.frames = 0
@@ -51,6 +55,8 @@ class Diagnostics:
         self.terms += [(r.reward_occlusion * live).sum(), (r.reward_crossing * live).sum(),
                        (r.reward_movement * live).sum()]
         self.decisions += int(live.sum())
+        a = np.abs(np.clip(np.asarray(step.actions, float), -1.0, 1.0))[live]
+        self.actions += [(a < self.still).sum(), (a >= 0.99).sum(), a.sum()]
         s = world.last
         pres = s.present & step.live[:, None, None]
         covers = (s.first_hit >= 0).any(-1)
@@ -64,9 +70,11 @@ class Diagnostics:
         t = self.terms / max(self.decisions, 1)
         c = self.counts / max(self.frames, 1)
         e = self.at_edge / max(self.frames, 1)
+        a = self.actions / max(2 * self.decisions, 1)
         return (f"reward {t.sum():+.4f} (occlusion {t[0]:+.4f}, crossing {t[1]:+.4f}, movement {t[2]:+.4f}); "
                 f"per label-frame covers {c[0]:.3f}, covered by a label {c[1]:.3f}, crossings {c[2]:.3f}; "
-                f"at the square's edge x {e[0]:.2f}, y {e[1]:.2f}")
+                f"at the square's edge x {e[0]:.2f}, y {e[1]:.2f}; actions per axis: still {a[0]:.2f}, "
+                f"full strength {a[1]:.2f}, mean |a| {a[2]:.3f}")
 
 
 class Noisy:
@@ -121,7 +129,7 @@ def main(argv=None) -> None:
         if policy.output != "action":
             print(f"{name}: acts on offsets every physics step; no reward to diagnose")
             continue
-        diag = Diagnostics(cfg.layout.square_half)
+        diag = Diagnostics(cfg.layout.square_half, cfg.no_move_threshold)
         rollout(make_world(scenes, ds.kind, cfg), policy, [diag], scene_ids=np.arange(len(scenes)))
         print(f"{name}: {diag.summary()}", flush=True)
         for sigma in (float(x) for x in a.noise.split(",") if x.strip()):

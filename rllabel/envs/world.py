@@ -64,7 +64,8 @@ class LabelWorld:
         if self._pool is None or b < 2 * self.nthread:
             return fn(np.arange(b), *arrays)
         chunks = np.array_split(np.arange(b), self.nthread)
-        futures = [self._pool.submit(fn, idx, *(a[idx] for a in arrays)) for idx in chunks]
+        # Contiguous chunks: each thread reads views of the arrays (a slice), not fancy-indexed copies.
+        futures = [self._pool.submit(fn, idx, *(a[idx[0]:idx[-1] + 1] for a in arrays)) for idx in chunks]
         parts = [f.result() for f in futures]
         if isinstance(parts[0], tuple):
             return tuple(np.concatenate(p, axis=0) for p in zip(*parts))
@@ -205,6 +206,10 @@ class LabelWorld:
         nsub = cfg.physics_steps_per_decision
         controlled = self.obs.agent_mask
         a = np.clip(np.nan_to_num(np.asarray(actions, float), nan=0.0), -1.0, 1.0)
+        if cfg.action_mode == "target":  # rllabel's parametrisation: head for an offset in the square
+            target = a * cfg.layout.square_half
+            dv = cfg.target_gain * (target - self.physics.offsets) - self.physics.velocities
+            a = np.clip(dv / cfg.move_unit, -1.0, 1.0)
         if self.force is not None:  # residual variant: the action corrects the force proposal
             if cfg.residual_dead_band:
                 a = np.where(np.linalg.norm(a, axis=-1, keepdims=True) < cfg.residual_dead_band, 0.0, a)

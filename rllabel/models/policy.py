@@ -136,10 +136,16 @@ def dims_from_env(env) -> tuple[int, int, int]:
     return (spec[OWN].shape[-1], spec[NEIGH].shape[-1], env.action_spec[ACTION].shape[-1])
 
 
-def make_actor(own_dim: int, neigh_dim: int, action_dim: int, cfg: ModelConfig = ModelConfig()) -> ProbabilisticActor:
+def make_actor(own_dim: int, neigh_dim: int, action_dim: int, cfg: ModelConfig = ModelConfig(),
+               per_component_log_prob: bool = False) -> ProbabilisticActor:
+    """The actor; ``per_component_log_prob`` keeps one log-probability per action component ([..., 2], a
+    plain ``Normal``) instead of their sum, so that PPO's ratio is clipped per component as ML-Agents does.
+    The parameters are the same either way (checkpoints load into both)."""
     net = TensorDictModule(ActorNet(own_dim, neigh_dim, action_dim, cfg), in_keys=[OWN, NEIGH, NMASK],
                            out_keys=[("agents", "loc"), ("agents", "scale")])
-    if cfg.head == "clipped-normal":  # the raw Gaussian sample is the action; the environment clips it
+    if cfg.head == "clipped-normal" and per_component_log_prob:
+        dist, kwargs = torch.distributions.Normal, {}
+    elif cfg.head == "clipped-normal":  # the raw Gaussian sample is the action; the environment clips it
         dist, kwargs = IndependentNormal, {"tanh_loc": False}
     else:
         dist, kwargs = TanhNormal, {"low": -1.0, "high": 1.0}
@@ -213,13 +219,15 @@ class LearnedPolicy:
     square_half = None
 
     def __init__(self, actor, name: str = "rl", residual_force: str | None = None, residual_dead_band: float = 0.0,
-                 action_clip: float | None = None):
+                 action_clip: float | None = None, action_mode: str = "impulse"):
         self.actor = actor.eval()
         self.name = name
         self.action_clip = float(action_clip if action_clip is not None else actor_net(actor).action_clip)
         self.env_overrides = {"residual_force": residual_force} if residual_force else {}
         if residual_force and residual_dead_band:
             self.env_overrides["residual_dead_band"] = float(residual_dead_band)
+        if action_mode != "impulse":
+            self.env_overrides["action_mode"] = action_mode
         """Environment settings the policy was trained with and must be evaluated with."""
 
     def reset(self, num_envs: int, num_slots: int) -> None:
@@ -256,4 +264,5 @@ def load_policy(path, env_config=None, name: str = "rl", dataset: str | None = N
         expect = (env_config.observation.frame_stack * SELF_DIM + (2 if residual else 0), NEIGHBOUR_DIM, 2)
         if tuple(dims) != expect:
             raise RLLabelError(f"checkpoint {path} expects observations {dims}, this configuration gives {expect}")
-    return LearnedPolicy(actor, name, residual, float(state.get("residual_dead_band", 0.0)), model_cfg.action_clip)
+    return LearnedPolicy(actor, name, residual, float(state.get("residual_dead_band", 0.0)), model_cfg.action_clip,
+                         str((state.get("env") or {}).get("action_mode", "impulse")))

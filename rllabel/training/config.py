@@ -4,8 +4,9 @@ The defaults are the recipe the authors' trainer ran (their ML-Agents PPO, ``C_N
 and its ``optimizer_torch.py``): a buffer of 204,800 agent-steps updated for 3 epochs in minibatches of
 1024; learning rate 3e-4, clip epsilon 0.2 -> 0.1 and entropy beta 0.002 (NBA) / 0.001 (STU) -> 1e-5, all
 decaying linearly over the run's total steps; GAE lambda 0.95, gamma 0.995; time horizon 256 (NBA) / 128
-(STU); a clipped squared-error value loss with weight 0.5; no gradient-norm clipping; the curriculum on the
-number of controlled labels by training progress; no behaviour-cloning warm start. ``LEGACY_PPO`` holds the
+(STU); PPO's ratio clipped per action component; a clipped squared-error value loss with weight 0.5; no
+gradient-norm clipping; the curriculum on the number of controlled labels by training progress; no
+behaviour-cloning warm start. ``LEGACY_PPO`` holds the
 settings rllabel trained with before (kept to measure what the recipe changes).
 """
 
@@ -51,6 +52,10 @@ class TrainConfig:
     clip_value: bool = True
     """Clip the value prediction's change to the current clip epsilon around the collected value and take the
     worse of the two losses (ML-Agents' trust-region value loss)."""
+    ratio: str = "per-component"
+    """PPO's probability ratio: 'per-component' (one ratio per action component, each clipped, the losses
+    summed: ML-Agents' ``trust_region_policy_loss``) or 'joint' (of the whole action: TorchRL's default, and
+    what rllabel's runs before this field used)."""
     max_grad_norm: float = 0.0
     """Gradient-norm clipping (0 = none, as ML-Agents)."""
     reward_scale: float = 1.0
@@ -70,6 +75,9 @@ class TrainConfig:
     eval_every: int = 1
     """Updates between evaluations (the validation scenes, and the faithful reward on the train scenes; both
     deterministic, every label controlled)."""
+    action_mode: str = "impulse"
+    """What an action means (see LabelEnvConfig.action_mode): 'impulse' (the paper's velocity change) or
+    'target' (rllabel's: an offset to head for, turned into the paper's impulse by a fixed controller)."""
     residual: bool = False
     """Train the residual variant: actions correct the tuned force baseline (see LabelEnvConfig.residual_force)."""
     offset_path_penalty: float = 0.0
@@ -116,7 +124,7 @@ class TrainConfig:
 
 LEGACY_PPO = dict(
     num_envs=64, horizon=64, buffer_size=0, minibatch=2048, clip_final=0.2, entropy_final=None, value_loss="smooth_l1",
-    clip_value=False, max_grad_norm=1.0, eval_every=5,
+    clip_value=False, max_grad_norm=1.0, eval_every=5, ratio="joint",
     model=ModelConfig(init_log_std=-0.5, activation="relu", head="tanh-normal"),
 )
 """rllabel's PPO settings before the authors' recipe: a TanhNormal head at log-std -0.5 with ReLU, short
@@ -156,6 +164,7 @@ def config_from_dict(t: dict) -> TrainConfig:
         for k, v in LEGACY_PPO.items():
             if k != "model" and k not in t:
                 t[k] = v
+    t.setdefault("ratio", "joint")  # runs recorded before the field existed used the joint ratio
     t["model"] = ModelConfig.from_dict(t.get("model", {}))
     for k in ("curriculum",):
         if k in t:

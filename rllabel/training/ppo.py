@@ -170,6 +170,10 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
         raise RLLabelError("the look-ahead teacher corrects the force baseline: --teacher-passes needs --residual")
     env_cfg = config_for(dataset, yaw_range=cfg.yaw_range, pitch_range=cfg.pitch_range, residual_force=residual,
                          residual_dead_band=cfg.residual_dead_band if residual else 0.0)
+    if cfg.action_mode != "impulse":
+        if cfg.action_mode != "target" or residual:
+            raise RLLabelError(f"action mode {cfg.action_mode!r}: expected 'impulse' or 'target' (not with --residual)")
+        env_cfg = replace(env_cfg, action_mode=cfg.action_mode)
     if cfg.offset_path_penalty:
         env_cfg = replace(env_cfg, reward=replace(env_cfg.reward, offset_path_penalty=cfg.offset_path_penalty))
     # Only the training environment has exploring starts; validation and scoring start above the objects.
@@ -178,9 +182,15 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
     env = make_env(dataset, "train", num_envs=cfg.num_envs, seed=cfg.seed, config=train_env_cfg,
                    action_clip=cfg.model.action_clip)
     dims = dims_from_env(env)
-    actor = make_actor(*dims, cfg.model)
+    if cfg.ratio not in ("joint", "per-component"):
+        raise RLLabelError(f"unknown PPO ratio {cfg.ratio!r}; expected 'joint' or 'per-component'")
+    if cfg.ratio == "per-component" and cfg.model.head != "clipped-normal":
+        raise RLLabelError("the per-component ratio needs the Gaussian head (clipped-normal)")
+    actor = make_actor(*dims, cfg.model, per_component_log_prob=cfg.ratio == "per-component")
     critic = make_critic(dims[0], dims[1], cfg.model)
-    # ML-Agents weighs the entropy averaged over the action's components; TorchRL's Normal sums them.
+    # ML-Agents weighs the entropy averaged over the action's components; TorchRL's IndependentNormal sums them.
+    # With the per-component ratio, TorchRL averages both the surrogate and the entropy over the components
+    # where ML-Agents sums the surrogate: halving the entropy weight keeps ML-Agents' balance between the two.
     entropy_per_component = 1.0 / dims[2] if cfg.model.head == "clipped-normal" else 1.0
     loss = ClipPPOLoss(actor, critic, clip_epsilon=cfg.clip, entropy_coeff=cfg.entropy * entropy_per_component,
                        critic_coeff=cfg.value_coef, loss_critic_type=cfg.value_loss,

@@ -41,6 +41,44 @@ def test_gaussian_head_log_prob_is_the_normal_density_of_the_raw_sample():
     assert torch.allclose(td["agents", "action_log_prob"], hand, atol=1e-5)
 
 
+def test_per_component_ratio_clips_each_action_component_as_ml_agents():
+    """ML-Agents' trust_region_policy_loss: one ratio per component, each clipped; TorchRL's ClipPPOLoss on
+    the per-component actor gives their mean (the sum over components, halved), the entropy averaged too."""
+    from torchrl.objectives import ClipPPOLoss
+
+    from rllabel.models.policy import make_critic
+    from rllabel.training.advantages import KEYS
+
+    torch.manual_seed(0)
+    cfg = ModelConfig(embed=16, hidden=32)
+    actor = make_actor(OWN, NEIGH, 2, cfg, per_component_log_prob=True)
+    td = _obs(n=64)
+    td.batch_size = [64]
+    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+        actor(td)
+    assert td["agents", "action_log_prob"].shape == (64, 2)
+    old = td["agents", "action_log_prob"] + 0.4 * torch.randn(64, 2)  # a policy that has moved on
+    td["agents", "action_log_prob"] = old
+    td["agents", "advantage"] = torch.randn(64, 1)
+    td["agents", "value_target"] = torch.randn(64, 1)
+    loss = ClipPPOLoss(actor, make_critic(OWN, NEIGH, cfg), clip_epsilon=0.2, entropy_coeff=0.01,
+                       normalize_advantage=False)
+    loss.set_keys(**KEYS)
+    out = loss(td.clone())
+    loc, scale, x = td["agents", "loc"], td["agents", "scale"], td[ACTION]
+    log_p = -((x - loc) ** 2) / (2 * scale ** 2) - torch.log(scale) - 0.5 * math.log(2 * math.pi)
+    r = (log_p - old).exp()
+    adv = td["agents", "advantage"]
+    per_component = torch.min(r * adv, r.clamp(0.8, 1.2) * adv)  # [64, 2]
+    objective = float(out["loss_objective"].detach())
+    assert objective == pytest.approx(float(-per_component.sum(-1).mean() / 2), abs=1e-6)
+    joint = (log_p.sum(-1, keepdim=True) - old.sum(-1, keepdim=True)).exp()
+    joint_loss = -torch.min(joint * adv, joint.clamp(0.8, 1.2) * adv).mean()
+    assert abs(objective - float(joint_loss)) > 1e-3  # not the joint ratio
+    entropy = 0.5 * math.log(2 * math.pi * math.e) + torch.log(scale)
+    assert float(out["loss_entropy"].detach()) == pytest.approx(float(-0.01 * entropy.mean()), abs=1e-6)
+
+
 def test_deterministic_action_is_the_mean_clipped_to_three_and_divided_by_three():
     cfg = ModelConfig(embed=16, hidden=32)
     actor = make_actor(OWN, NEIGH, 2, cfg)
