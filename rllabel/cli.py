@@ -163,7 +163,7 @@ def cmd_train(args) -> None:
         "total_steps": args.total_steps, "num_envs": args.num_envs, "horizon": args.horizon,
         "warm_start_steps": args.warm_start, "eval_every": args.eval_every, "minibatch": args.minibatch,
         "epochs": args.epochs, "lr": args.lr, "gamma": args.gamma, "lmbda": args.lmbda,
-        "buffer_size": args.buffer_size, "ratio": args.ratio, "action_mode": args.action_mode,
+        "buffer_size": args.buffer_size, "ratio": args.ratio,
         "clip_value": False if args.no_value_clip else None, "residual": True if args.residual else None,
         "curriculum": ((0.0, 10 ** 6),) if args.no_curriculum else ((0.0, args.controlled),) if args.controlled
         else None, "workers": args.workers,
@@ -442,9 +442,6 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--ratio", choices=("joint", "per-component"), default=None,
                     help="PPO's probability ratio: one per action component, each clipped (per-component, default: "
                          "ML-Agents) or of the whole action (joint)")
-    tr.add_argument("--action-mode", choices=("impulse", "target"), default=None,
-                    help="what an action means: the paper's velocity change (impulse, default) or rllabel's offset to "
-                         "head for, turned into that impulse by a fixed controller (target)")
     tr.add_argument("--no-curriculum", action="store_true", help="control every label from the start")
     tr.add_argument("--controlled", type=int, default=None, metavar="N",
                     help="control N labels per scene for the whole run instead of the curriculum (the rest stay "

@@ -89,15 +89,6 @@ class LabelEnvConfig:
     """rllabel's exploring starts (training only; 0 = the paper's start, every label above its object): each
     episode's labels start at a uniformly random offset within this fraction of the label square, so PPO
     sees far placements from the first update on."""
-    action_mode: str = "impulse"
-    """'impulse' (the paper's): an action is the decision's velocity change, a x move_unit. 'target'
-    (rllabel's parametrisation, not the paper's): an action is the offset to head for, a x square_half, and a
-    fixed controller turns it into the paper's impulse, clip((target_gain x (target - offset) - velocity) /
-    move_unit, -1, 1) with the label's velocity relative to its object; the dynamics, the no-move threshold
-    and the reward are the paper's, applied to that impulse."""
-    target_gain: float = 3.0
-    """'target' mode: the velocity (m/s) aimed for per metre from the target; 3 /s is the drag, under which a
-    velocity v coasts v / 3 m, so one impulse would carry the label to its target."""
     residual_force: str | None = None
     """rllabel's residual variant (not the paper's): 'nba' or 'stu' makes every action a correction added
     to that data set's tuned force baseline, whose proposal is appended to each label's own observation.

@@ -206,10 +206,6 @@ class LabelWorld:
         nsub = cfg.physics_steps_per_decision
         controlled = self.obs.agent_mask
         a = np.clip(np.nan_to_num(np.asarray(actions, float), nan=0.0), -1.0, 1.0)
-        if cfg.action_mode == "target":  # rllabel's parametrisation: head for an offset in the square
-            target = a * cfg.layout.square_half
-            dv = cfg.target_gain * (target - self.physics.offsets) - self.physics.velocities
-            a = np.clip(dv / cfg.move_unit, -1.0, 1.0)
         if self.force is not None:  # residual variant: the action corrects the force proposal
             if cfg.residual_dead_band:
                 a = np.where(np.linalg.norm(a, axis=-1, keepdims=True) < cfg.residual_dead_band, 0.0, a)

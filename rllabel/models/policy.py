@@ -219,15 +219,13 @@ class LearnedPolicy:
     square_half = None
 
     def __init__(self, actor, name: str = "rl", residual_force: str | None = None, residual_dead_band: float = 0.0,
-                 action_clip: float | None = None, action_mode: str = "impulse"):
+                 action_clip: float | None = None):
         self.actor = actor.eval()
         self.name = name
         self.action_clip = float(action_clip if action_clip is not None else actor_net(actor).action_clip)
         self.env_overrides = {"residual_force": residual_force} if residual_force else {}
         if residual_force and residual_dead_band:
             self.env_overrides["residual_dead_band"] = float(residual_dead_band)
-        if action_mode != "impulse":
-            self.env_overrides["action_mode"] = action_mode
         """Environment settings the policy was trained with and must be evaluated with."""
 
     def reset(self, num_envs: int, num_slots: int) -> None:
@@ -264,5 +262,4 @@ def load_policy(path, env_config=None, name: str = "rl", dataset: str | None = N
         expect = (env_config.observation.frame_stack * SELF_DIM + (2 if residual else 0), NEIGHBOUR_DIM, 2)
         if tuple(dims) != expect:
             raise RLLabelError(f"checkpoint {path} expects observations {dims}, this configuration gives {expect}")
-    return LearnedPolicy(actor, name, residual, float(state.get("residual_dead_band", 0.0)), model_cfg.action_clip,
-                         str((state.get("env") or {}).get("action_mode", "impulse")))
+    return LearnedPolicy(actor, name, residual, float(state.get("residual_dead_band", 0.0)), model_cfg.action_clip)

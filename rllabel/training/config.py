@@ -75,9 +75,6 @@ class TrainConfig:
     eval_every: int = 1
     """Updates between evaluations (the validation scenes, and the faithful reward on the train scenes; both
     deterministic, every label controlled)."""
-    action_mode: str = "impulse"
-    """What an action means (see LabelEnvConfig.action_mode): 'impulse' (the paper's velocity change) or
-    'target' (rllabel's: an offset to head for, turned into the paper's impulse by a fixed controller)."""
     residual: bool = False
     """Train the residual variant: actions correct the tuned force baseline (see LabelEnvConfig.residual_force)."""
     offset_path_penalty: float = 0.0

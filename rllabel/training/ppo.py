@@ -170,10 +170,6 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
         raise RLLabelError("the look-ahead teacher corrects the force baseline: --teacher-passes needs --residual")
     env_cfg = config_for(dataset, yaw_range=cfg.yaw_range, pitch_range=cfg.pitch_range, residual_force=residual,
                          residual_dead_band=cfg.residual_dead_band if residual else 0.0)
-    if cfg.action_mode != "impulse":
-        if cfg.action_mode != "target" or residual:
-            raise RLLabelError(f"action mode {cfg.action_mode!r}: expected 'impulse' or 'target' (not with --residual)")
-        env_cfg = replace(env_cfg, action_mode=cfg.action_mode)
     if cfg.offset_path_penalty:
         env_cfg = replace(env_cfg, reward=replace(env_cfg.reward, offset_path_penalty=cfg.offset_path_penalty))
     # Only the training environment has exploring starts; validation and scoring start above the objects.

@@ -8,8 +8,6 @@ instead of from random labels.
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import time
 
 import numpy as np
@@ -49,8 +47,7 @@ def observation_stats(dataset, env_cfg, seed: int = 0) -> tuple[torch.Tensor, ..
     over the controlled labels (and their real neighbours) of one pass of the tuned force baseline over the
     train scenes: the fixed input standardisation of ``ModelConfig.input_norm``. The force baseline moves
     the labels about as a trained policy does, unlike labels left above their objects."""
-    # The force baseline's actions are velocity changes, whatever the policy's actions will mean.
-    demos = collect_force_demos(dataset, replace(env_cfg, action_mode="impulse"), gamma=0.0, seed=seed)
+    demos = collect_force_demos(dataset, env_cfg, gamma=0.0, seed=seed)
     own = demos["own"].double()
     nb = demos["neighbours"][demos["neighbour_mask"]].double()
     return (own.mean(0).float(), own.std(0).float(), nb.mean(0).float(), nb.std(0).float())
