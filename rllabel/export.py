@@ -14,7 +14,8 @@ Why the graph is written from an explicit re-implementation of the encoder rathe
 ``ActorNet``: in evaluation mode ``nn.MultiheadAttention`` takes PyTorch's fused fast path
 (``aten::_native_multi_head_attention``), which the ONNX exporters cannot translate, and its slow path
 bakes the batch size into reshapes, which breaks the dynamic N axis. :class:`DeterministicActor` does the
-same arithmetic with plain matrix products on the *same* parameters, and the export is only accepted after
+same arithmetic with plain matrix products on the *same* parameters (the attention through the encoder's own
+``masked_self_attention``), and the export is only accepted after
 a parity check against the real TorchRL actor (deterministic exploration) on random inputs of several N
 and K: the largest absolute difference must be at most :data:`PARITY_TOL`. The graph is traced by the
 TorchScript-based exporter (``dynamo=False``, opset 17): it handles this plain graph in about a second and
@@ -24,7 +25,6 @@ needs no ``onnxscript``; opset 17 has ``LayerNormalization`` as one node.
 from __future__ import annotations
 
 import json
-import math
 import os
 import warnings
 from dataclasses import asdict
@@ -35,7 +35,7 @@ import torch
 from torch import nn
 
 from rllabel.errors import RLLabelError
-from rllabel.models.encoder import standardise
+from rllabel.models.encoder import masked_self_attention, standardise
 from rllabel.runtime.policy import INPUT_NAMES, ONNX_FORMAT, OUTPUT_NAME  # one definition for both sides
 
 PARITY_TOL = 1e-5
@@ -62,9 +62,7 @@ class DeterministicActor(nn.Module):
         att = enc.attention
         if not att.batch_first or att.in_proj_weight is None or att.bias_k is not None or att.add_zero_attn:
             raise RLLabelError("this actor's attention layer has an unsupported configuration for export")
-        self.in_proj_weight, self.in_proj_bias = att.in_proj_weight, att.in_proj_bias
-        self.out_proj = att.out_proj
-        self.heads = att.num_heads
+        self.attention = att
         self.embed = att.embed_dim
         self.neigh_dim = self.neighbour_embed[0].in_features - self.embed
         self.input_norm = bool(getattr(enc, "input_norm", False))
@@ -73,8 +71,6 @@ class DeterministicActor(nn.Module):
                 self.register_buffer(name, getattr(enc, name))
 
     def forward(self, own: torch.Tensor, neighbours: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-        e, h = self.embed, self.heads
-        d = e // h
         if self.input_norm:
             own = standardise(own, self.own_shift, self.own_scale)
             neighbours = standardise(neighbours, self.neighbour_shift, self.neighbour_scale)
@@ -87,15 +83,7 @@ class DeterministicActor(nn.Module):
         e_nb = self.neighbour_embed[1:](pre)  # the activation (and anything after it)
         tokens = torch.cat([e_self[:, None, :], e_nb], 1)  # [N, 1 + K, E]
         valid = torch.cat([torch.ones_like(mask[:, :1]), mask], 1)  # [N, 1 + K]: the self token is never masked
-        qkv = tokens @ self.in_proj_weight.t() + self.in_proj_bias  # [N, T, 3E]
-        q, k, v = qkv[..., :e], qkv[..., e:2 * e], qkv[..., 2 * e:]
-        split = lambda x: x.reshape(x.shape[0], x.shape[1], h, d).transpose(1, 2)  # [N, H, T, d]
-        q, k, v = split(q), split(k), split(v)
-        scores = (q * (1.0 / math.sqrt(d))) @ k.transpose(-1, -2)  # [N, H, T, T]
-        scores = scores.masked_fill(~valid[:, None, None, :], float("-inf"))
-        attn = torch.softmax(scores, -1) @ v  # [N, H, T, d]
-        attn = attn.transpose(1, 2).reshape(tokens.shape[0], tokens.shape[1], e)
-        tokens = self.norm(tokens + self.out_proj(attn))
+        tokens = self.norm(tokens + masked_self_attention(tokens, valid, self.attention))
         w = valid.unsqueeze(-1).to(tokens.dtype)
         pooled = (tokens * w).sum(1) / w.sum(1)
         loc = self.loc(self.head(torch.cat([e_self, pooled], -1)))

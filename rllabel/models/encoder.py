@@ -13,6 +13,8 @@ leading batch dimensions ([B, M], [B, T, M], ...) is accepted.
 
 from __future__ import annotations
 
+import math
+
 import torch
 from torch import nn
 
@@ -27,6 +29,27 @@ NORM_MIN_STD = 1e-3
 def standardise(x: torch.Tensor, shift: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
     """(x - shift) / scale, clipped to +-NORM_CLIP: the input standardisation (the encoder and its export)."""
     return ((x - shift) / scale).clamp(-NORM_CLIP, NORM_CLIP)
+
+
+def masked_self_attention(tokens: torch.Tensor, valid: torch.Tensor, attention: nn.MultiheadAttention) -> torch.Tensor:
+    """``attention``'s output for ``tokens`` [N, T, E] attending to the ``valid`` [N, T] ones, in plain matrix
+    products on the layer's own parameters.
+
+    Why not call the layer: on the CPU, with a padding mask, PyTorch runs its flash-attention kernel, which for
+    these short sequences (16 tokens, 8 values per head) took about a fifth more time forward and backward than
+    this (both networks of a PPO minibatch, measured); its fused evaluation path cannot be exported to ONNX
+    either. The export (``rllabel.export``) uses this function too. Every row needs one valid token.
+    """
+    n, t, e = tokens.shape
+    h = attention.num_heads
+    d = e // h
+    qkv = tokens @ attention.in_proj_weight.t() + attention.in_proj_bias  # [N, T, 3E]
+    split = lambda x: x.reshape(n, t, h, d).transpose(1, 2)  # [N, H, T, d]
+    q, k, v = split(qkv[..., :e]), split(qkv[..., e:2 * e]), split(qkv[..., 2 * e:])
+    scores = (q * (1.0 / math.sqrt(d))) @ k.transpose(-1, -2)  # [N, H, T, T]
+    scores = scores.masked_fill(~valid[:, None, None, :], float("-inf"))
+    out = (torch.softmax(scores, -1) @ v).transpose(1, 2).reshape(n, t, e)
+    return attention.out_proj(out)
 
 
 ACTIVATIONS = {"relu": nn.ReLU, "swish": nn.SiLU}
@@ -87,8 +110,7 @@ class NeighbourEncoder(nn.Module):
         e_nb = self.neighbour_embed(torch.cat([neighbours, e_self[:, None].expand(-1, k, -1)], -1))
         tokens = torch.cat([e_self[:, None], e_nb], 1)  # [N, 1 + K, E]
         valid = torch.cat([torch.ones_like(mask[:, :1]), mask], 1)
-        attn, _ = self.attention(tokens, tokens, tokens, key_padding_mask=~valid, need_weights=False)
-        tokens = self.norm(tokens + attn)
+        tokens = self.norm(tokens + masked_self_attention(tokens, valid, self.attention))
         w = valid.unsqueeze(-1).to(tokens.dtype)
         pooled = (tokens * w).sum(1) / w.sum(1)
         out = self.head(torch.cat([e_self, pooled], -1))

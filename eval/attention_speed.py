@@ -1,0 +1,72 @@
+"""Time the encoder's attention as plain matrix products against PyTorch's attention layer (side by side).
+
+    .venv/bin/python eval/attention_speed.py [--embed 32 --hidden 64 --batch 1024 --repeats 6 --threads 1]
+
+Both versions read the same ``nn.MultiheadAttention`` parameters. The script runs the actor and the critic
+forward and backward on one PPO minibatch of random observations (15 neighbour slots, a fifth of them
+padded), alternating the two versions ``repeats`` times in one process so that a busy machine slows both
+alike, and prints the fastest and the median time of each, and the largest difference between their outputs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import torch
+
+import rllabel.models.encoder as encoder
+from rllabel.models.policy import ModelConfig, actor_net, make_actor, make_critic
+
+
+def layer_attention(tokens, valid, attention):
+    """PyTorch's own layer (its flash-attention kernel on the CPU with a padding mask)."""
+    return attention(tokens, tokens, tokens, key_padding_mask=~valid, need_weights=False)[0]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--embed", type=int, default=32)
+    ap.add_argument("--hidden", type=int, default=64)
+    ap.add_argument("--batch", type=int, default=1024)
+    ap.add_argument("--repeats", type=int, default=6)
+    ap.add_argument("--threads", type=int, default=1)
+    args = ap.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    cfg = ModelConfig(embed=args.embed, hidden=args.hidden)
+    actor, critic = actor_net(make_actor(54, 13, 2, cfg)), make_critic(54, 13, cfg).module
+    n = args.batch
+    own, neighbours, mask = torch.randn(n, 54), torch.randn(n, 15, 13), torch.rand(n, 15) > 0.2
+    versions = {"layer": layer_attention, "matrix products": encoder.masked_self_attention}
+    times = {name: [] for name in versions}
+    outputs = {}
+
+    def step():
+        loc, _ = actor(own, neighbours, mask)
+        value = critic(own, neighbours, mask)
+        (loc.sum() + value.sum()).backward()
+        return torch.cat([loc.detach(), value.detach()], -1)
+
+    try:
+        for _ in range(args.repeats):
+            for name, fn in versions.items():
+                encoder.masked_self_attention = fn
+                outputs[name] = step()  # warm-up, and the output compared below
+                t0 = time.perf_counter()
+                for _ in range(5):
+                    step()
+                times[name].append((time.perf_counter() - t0) / 5 * 1000)
+    finally:
+        encoder.masked_self_attention = versions["matrix products"]
+    for name, ts in times.items():
+        ts = sorted(ts)
+        print(f"{args.embed}/{args.hidden}, minibatch {n}, {name}: min {ts[0]:.1f} ms, median {ts[len(ts) // 2]:.1f} ms "
+              "(actor and critic, forward and backward)")
+    diff = (outputs["layer"] - outputs["matrix products"]).abs().max().item()
+    print(f"largest output difference: {diff:.2e}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
