@@ -394,9 +394,10 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--out", default=None, help="run folder (default runs/<dataset>-seed<S>)")
     tr.add_argument("--resume", default=None, metavar="DIR", help="continue the run in DIR from its last checkpoint")
     tr.add_argument("--preset", default="faithful", choices=["faithful", "paper-text"])
-    tr.add_argument("--recipe", default="mlagents", choices=["mlagents", "legacy"],
-                    help="PPO settings: mlagents (default: the authors' trainer, see rllabel.training.config) or "
-                         "legacy (rllabel's earlier TanhNormal settings)")
+    tr.add_argument("--recipe", default="mlagents", choices=["mlagents", "legacy", "rllabel"],
+                    help="PPO settings: mlagents (default: the authors' trainer, see rllabel.training.config), "
+                         "legacy (rllabel's earlier TanhNormal settings) or rllabel (the measured best from "
+                         "scratch: standardised inputs, every label, gamma 0.9, minibatch 256, 32/64)")
     tr.add_argument("--buffer-size", type=int, default=None, help="agent-steps per PPO update (204800; 0 = one collection)")
     tr.add_argument("--no-value-clip", action="store_true",
                     help="do not clip the critic's change per update (the recipe clips it to epsilon, as ML-Agents)")

@@ -127,12 +127,21 @@ LEGACY_PPO = dict(
 """rllabel's PPO settings before the authors' recipe: a TanhNormal head at log-std -0.5 with ReLU, short
 horizon, an update after every 4k-decision collection, smooth-L1 value loss, gradient clipping at 1, constant
 epsilon and entropy weight (``entropy_final`` None = constant)."""
-RECIPES = ("mlagents", "legacy")
+RLLABEL_PPO = dict(
+    gamma=0.9, minibatch=256, buffer_size=20_480, clip_value=False, curriculum=((0.0, 10 ** 6),),
+    model=ModelConfig(embed=32, hidden=64, input_norm=True),
+)
+"""rllabel's settings beside the authors' recipe (``--recipe rllabel``; docs/experiments.md, sessions 6-8): every
+label controlled from the start, inputs standardised, a 1 s discount horizon (gamma 0.9 against 0.995), four
+times the gradient steps per sample (minibatches of 256), an update every collection (buffer 20,480) without
+value clipping, and the 32/64 network (as good as 128/256 per step, 3.7x cheaper). Measured on NBA at 1.56M
+steps: train-scene reward -0.014 against -0.027 (the recipe with the same network, inputs and no curriculum)."""
+RECIPES = ("mlagents", "legacy", "rllabel")
 
 
 def train_config(dataset: str, preset: str = "faithful", recipe: str = "mlagents", **overrides) -> TrainConfig:
     """Defaults per data set; ``paper-text`` uses the paper's curriculum (NBA 2 -> 10 in steps of 2);
-    ``recipe='legacy'`` applies :data:`LEGACY_PPO`."""
+    ``recipe='legacy'`` applies :data:`LEGACY_PPO`, ``recipe='rllabel'`` :data:`RLLABEL_PPO`."""
     from rllabel.errors import RLLabelError
 
     if recipe not in RECIPES:
@@ -145,6 +154,8 @@ def train_config(dataset: str, preset: str = "faithful", recipe: str = "mlagents
     )
     if recipe == "legacy":
         cfg = replace(cfg, **LEGACY_PPO)
+    elif recipe == "rllabel":
+        cfg = replace(cfg, **RLLABEL_PPO)
     if preset == "paper-text":
         cfg = replace(cfg, curriculum=((0.0, 4), (0.2, 8), (0.4, 12), (0.6, 16), (0.8, 20)) if stu
                       else ((0.0, 2), (0.2, 4), (0.4, 6), (0.6, 8), (0.8, 10)))

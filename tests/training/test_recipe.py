@@ -140,6 +140,17 @@ def test_old_run_configs_resume_with_the_settings_they_ran_with():
     assert cfg.buffer_size == 0 and cfg.value_loss == "smooth_l1" and cfg.max_grad_norm == 1.0
     assert cfg.model.head == "tanh-normal" and cfg.model.activation == "relu" and cfg.model.embed == 32
     assert LEGACY_PPO["clip_value"] is False
+    assert cfg.ratio == "joint"  # recorded before the per-component ratio existed
+    assert train_config("nba").ratio == "per-component" and train_config("nba", recipe="legacy").ratio == "joint"
+
+
+def test_rllabel_recipe_sets_its_measured_settings_beside_the_authors():
+    cfg = train_config("nba", recipe="rllabel")
+    assert (cfg.gamma, cfg.minibatch, cfg.buffer_size, cfg.clip_value) == (0.9, 256, 20_480, False)
+    assert cfg.model.input_norm and (cfg.model.embed, cfg.model.hidden) == (32, 64)
+    assert cfg.curriculum == ((0.0, 10 ** 6),)  # every label from the start
+    assert cfg.ratio == "per-component" and cfg.entropy == 0.002  # the rest is the authors' recipe
+    assert train_config("stu", recipe="rllabel").horizon == 128
 
 
 def _crowd():
