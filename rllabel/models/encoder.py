@@ -36,9 +36,9 @@ def masked_self_attention(tokens: torch.Tensor, valid: torch.Tensor, attention: 
     products on the layer's own parameters.
 
     Why not call the layer: on the CPU, with a padding mask, PyTorch runs its flash-attention kernel, which for
-    these short sequences (16 tokens, 8 values per head) took about a fifth more time forward and backward than
-    this (both networks of a PPO minibatch, measured); its fused evaluation path cannot be exported to ONNX
-    either. The export (``rllabel.export``) uses this function too. Every row needs one valid token.
+    these short sequences (16 tokens) took 7-17 % more time for both networks of a PPO minibatch forward and
+    backward (``eval/attention_speed.py``); its fused evaluation path cannot be exported to ONNX either. The
+    export (``rllabel.export``) uses this function too. Every row needs one valid token.
     """
     n, t, e = tokens.shape
     h = attention.num_heads
