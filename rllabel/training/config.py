@@ -6,8 +6,8 @@ and its ``optimizer_torch.py``): a buffer of 204,800 agent-steps updated for 3 e
 decaying linearly over the run's total steps; GAE lambda 0.95, gamma 0.995; time horizon 256 (NBA) / 128
 (STU); PPO's ratio clipped per action component; a clipped squared-error value loss with weight 0.5; no
 gradient-norm clipping; the curriculum on the number of controlled labels by training progress; no
-behaviour-cloning warm start. ``LEGACY_PPO`` holds the
-settings rllabel trained with before (kept to measure what the recipe changes).
+behaviour-cloning warm start. ``LEGACY_PPO`` holds the settings rllabel trained with before (kept to measure
+what the recipe changes), ``RLLABEL_PPO`` rllabel's measured improvements beside the recipe.
 """
 
 from __future__ import annotations
@@ -136,7 +136,9 @@ label controlled from the start, inputs standardised, a 1 s discount horizon (ga
 times the gradient steps per sample (minibatches of 256), an update every collection (buffer 20,480) without
 value clipping, and the 32/64 network (as good as 128/256 per step, 3.7x cheaper). Measured on NBA at 1.56M
 steps: train-scene reward -0.014 against -0.027 (the recipe with the same network, inputs and no curriculum)."""
-RECIPES = ("mlagents", "legacy", "rllabel")
+RECIPE_SETTINGS = {"mlagents": {}, "legacy": LEGACY_PPO, "rllabel": RLLABEL_PPO}
+"""What each ``--recipe`` changes in the authors' recipe (the dataclass defaults)."""
+RECIPES = tuple(RECIPE_SETTINGS)
 
 
 def train_config(dataset: str, preset: str = "faithful", recipe: str = "mlagents", **overrides) -> TrainConfig:
@@ -152,10 +154,7 @@ def train_config(dataset: str, preset: str = "faithful", recipe: str = "mlagents
         horizon=128 if stu else 256,
         curriculum=((0.0, 4), (0.25, 8), (0.4, 12), (0.5, 16), (0.6, 20)) if stu else ((0.0, 3), (0.2, 5), (0.4, 7), (0.6, 10)),
     )
-    if recipe == "legacy":
-        cfg = replace(cfg, **LEGACY_PPO)
-    elif recipe == "rllabel":
-        cfg = replace(cfg, **RLLABEL_PPO)
+    cfg = replace(cfg, **RECIPE_SETTINGS[recipe])
     if preset == "paper-text":
         cfg = replace(cfg, curriculum=((0.0, 4), (0.2, 8), (0.4, 12), (0.6, 16), (0.8, 20)) if stu
                       else ((0.0, 2), (0.2, 4), (0.4, 6), (0.6, 8), (0.8, 10)))
