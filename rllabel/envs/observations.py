@@ -11,6 +11,11 @@ expressed in the camera frame. Per label:
   their leader line's object end relative to the label (zeros for objects).
 
 The self vector of the last ``frame_stack`` decisions is stacked by the caller.
+
+Features come back as float32, the precision every policy reads them in: the geometry is computed in
+float64, and the [B, N, K, 13] neighbour table (the largest array of a decision) is gathered and made
+relative in float32, which halves its memory traffic and spares the TorchRL wrapper a float64 -> float32
+copy of it every step.
 """
 
 from __future__ import annotations
@@ -83,7 +88,7 @@ def ray_points(cam: Camera, cam_xyz: np.ndarray, depth: np.ndarray, depth_scale:
 def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, object_vel: np.ndarray,
                       present: np.ndarray, num_neighbours: int, depth_scale: float, velocity_scale: float,
                       panel_facing: str = "camera"):
-    """Self features [B, N, 18], neighbour features [B, N, K, 13] and neighbour mask [B, N, K].
+    """Self features [B, N, 18] and neighbour features [B, N, K, 13] (float32), and neighbour mask [B, N, K].
 
     Args:
         label_vel, object_vel: [B, N, 3] world velocities (m/s).
@@ -102,7 +107,7 @@ def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, objec
     speed = np.linalg.norm(object_vel[..., :2], axis=-1, keepdims=True)
     heading = np.where(speed > HEADING_MIN_SPEED, object_vel / np.maximum(speed, 1e-9), 0.0)
     n_o = np.matmul(heading, rot)
-    self_feat = np.concatenate([p_l, v_l, n_l, p_o - p_l, v_o - v_l, n_o], -1)
+    self_feat = np.concatenate([p_l, v_l, n_l, p_o - p_l, v_o - v_l, n_o], -1, dtype=np.float32)
     self_feat *= present[..., None]
 
     # Candidates: other labels (0..N-1) then other objects (N..2N-1), by screen distance in pixel-like units.
@@ -118,15 +123,15 @@ def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, objec
     cand = np.concatenate([
         np.concatenate([np.zeros((b, n, 1)), p_l, v_l, n_l, p_o], -1),
         np.concatenate([np.ones((b, n, 1)), p_o, v_o, n_o, zeros3], -1),
-    ], 1)  # [B, 2N, 13]
+    ], 1, dtype=np.float32)  # [B, 2N, 13]
     # One flat take instead of broadcast fancy indexing (measured 4-6x faster for a batch of 512 NBA scenes).
     flat = (np.arange(b)[:, None, None] * (2 * n) + order).ravel()
     gathered = np.take(cand.reshape(b * 2 * n, NEIGHBOUR_DIM), flat, axis=0).reshape(order.shape + (NEIGHBOUR_DIM,))
-    rel = np.concatenate([np.zeros((b, n, 1)), p_l, v_l, zeros3, p_l], -1)[:, :, None, :]
+    rel = np.concatenate([np.zeros((b, n, 1)), p_l, v_l, zeros3, p_l], -1, dtype=np.float32)[:, :, None, :]
     neigh = gathered - rel
     neigh[..., 10:13][gathered[..., 0] > 0.5] = 0.0  # objects have no leader end
     neigh[~mask] = 0.0  # empty slots (assignment: cheaper than multiplying by the mask)
     if kk < k:  # fewer candidates than slots: pad
-        neigh = np.concatenate([neigh, np.zeros((b, n, k - kk, NEIGHBOUR_DIM))], 2)
+        neigh = np.concatenate([neigh, np.zeros((b, n, k - kk, NEIGHBOUR_DIM), np.float32)], 2)
         mask = np.concatenate([mask, np.zeros((b, n, k - kk), bool)], 2)
     return self_feat, neigh, mask

@@ -39,7 +39,7 @@ class LabelWorld:
         self.decision = np.zeros(b, np.int64)
         self.camera = Camera.default(b)
         self.rank = np.tile(np.arange(m), (b, 1))
-        self.history = np.zeros((b, m, config.observation.frame_stack, SELF_DIM))
+        self.history = np.zeros((b, m, config.observation.frame_stack, SELF_DIM), np.float32)
         self.obs: Observation | None = None
         self.last: Samples | None = None
         self.force = None
@@ -176,7 +176,7 @@ class LabelWorld:
                 self.history[fresh] = self_feat[fresh][:, :, None, :]
         own = self.history.reshape(self.num_envs, self.num_slots, -1)
         if self.force is not None:
-            own = np.concatenate([own, self._force_proposal(fresh, advance)], -1)
+            own = np.concatenate([own, self._force_proposal(fresh, advance)], -1, dtype=np.float32)
         self.obs = Observation(own.copy(), neigh, nmask, self.controlled_mask(pres), pres)
         return self.obs
 

@@ -126,7 +126,7 @@ class LabelPlacer:
         self._q0 = np.zeros((0, 2))  # offsets at the previous physics step
         self._q1 = np.zeros((0, 2))  # offsets at the current physics step (time sub * dt)
         self._v1 = np.zeros((0, 2))  # relative velocities at the current physics step
-        self._hist = np.zeros((0, fs, SELF_DIM))
+        self._hist = np.zeros((0, fs, SELF_DIM), np.float32)
         self._fresh = np.zeros(0, bool)  # frame stack still to be filled at the next decision
         self._last_pos = np.zeros((0, 3))  # last given position (for velocity estimates)
         self._last_vel = np.zeros((0, 3))
@@ -220,7 +220,7 @@ class LabelPlacer:
             self._q0 = np.concatenate([self._q0, z2])
             self._q1 = np.concatenate([self._q1, z2])
             self._v1 = np.concatenate([self._v1, z2])
-            self._hist = np.concatenate([self._hist, np.zeros((new.size,) + self._hist.shape[1:])])
+            self._hist = np.concatenate([self._hist, np.zeros((new.size,) + self._hist.shape[1:], np.float32)])
             self._fresh = np.concatenate([self._fresh, np.ones(new.size, bool)])
             self._last_pos = np.concatenate([self._last_pos, np.full((new.size, 3), np.nan)])
             self._last_vel = np.concatenate([self._last_vel, z3])

@@ -37,6 +37,40 @@ def test_check_env_specs(small_scenes):
     check_env_specs(_env(small_scenes))
 
 
+def test_observations_are_float32_from_the_world_on(small_scenes):
+    """The world builds float32 features, so the wrapper hands them to TorchRL without a copy, and they
+    equal the float64 geometry to float32 precision."""
+    from rllabel.envs.observations import build_observation, ray_points
+    from rllabel.geometry.occlusion import SceneState, project_state
+
+    env = _env(small_scenes)
+    env.reset()
+    env.rand_step()
+    obs = env.world.obs
+    assert obs.self_features.dtype == np.float32 and obs.neighbours.dtype == np.float32
+    own = env._pack(obs, None, np.zeros(obs.agent_mask.shape))["agents", "observation", "own"]
+    assert own.dtype == torch.float32 and np.shares_memory(own.numpy(), obs.self_features)
+
+    rng = np.random.default_rng(0)
+    cam, lay, oc = env.world.camera.take(np.arange(1)), env.config.layout, env.config.observation
+    pos = rng.uniform(-5, 5, (1, 6, 2))
+    label = np.concatenate([pos + rng.uniform(-1, 1, pos.shape), np.full((1, 6, 1), lay.label_height)], -1)
+    proj = project_state(cam, SceneState(label, pos, np.ones((1, 6), bool)), lay)
+    vel = np.concatenate([rng.normal(size=(1, 6, 2)), np.zeros((1, 6, 1))], -1)
+    self_feat, neigh, mask = build_observation(cam, proj, vel * 0.5, vel, np.ones((1, 6), bool), 4,
+                                               oc.depth_scale, oc.velocity_scale)
+    p_l = ray_points(cam, proj.label_cam, proj.label_depth, oc.depth_scale)  # float64
+    p_o = ray_points(cam, proj.object_cam, proj.object_depth, oc.depth_scale)
+    np.testing.assert_allclose(self_feat[0, :, :3], p_l[0], atol=1e-6)
+    # Each neighbour's relative position equals the float64 difference of the candidate and the label.
+    cands = np.concatenate([p_l[0], p_o[0]])
+    for j in range(6):
+        for slot in range(4):
+            rel = neigh[0, j, slot, 1:4]
+            diffs = np.abs(cands - p_l[0, j] - rel).max(-1)
+            assert mask[0, j, slot] and diffs.min() < 1e-6
+
+
 def test_same_seed_same_rollout(small_scenes):
     a = _random_rollout(_env(small_scenes), 12, seed=3)
     b = _random_rollout(_env(small_scenes), 12, seed=3)
