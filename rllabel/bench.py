@@ -33,22 +33,25 @@ def bench_env(dataset, num_envs: int = 512, decisions: int = 100, warmup: int = 
     td = env.reset()
     shape = env.action_spec["agents", "action"].shape
 
-    def run(n):
+    raw_decision = RawMujocoDecision(env.world)
+
+    def run(n, timed=False):
         nonlocal td
-        labels = 0
+        labels, env_s, raw_s = 0, 0.0, 0.0
         for _ in range(n):
+            if timed:  # the yardstick's decision from the same state, interleaved so both see the same machine
+                raw_s += raw_decision()
+            t0 = time.perf_counter()
             labels += int(env.world.obs.present.sum())
             td.set(("agents", "action"), torch.rand(shape, generator=gen) * 2 - 1)
             _, td = env.step_and_maybe_reset(td)
-        return labels
+            env_s += time.perf_counter() - t0
+        return labels, env_s, raw_s
 
     run(warmup)
     env.world.profile = prof = {}
-    t0 = time.perf_counter()
-    labels = run(decisions)
-    wall = time.perf_counter() - t0
+    labels, wall, raw = run(decisions, timed=True)
     env.world.profile = None
-    raw = raw_mujoco_seconds(env.world, decisions)
     rays, cross = sum(prof.pop("_rays_thread", [0.0])), sum(prof.pop("_crossings_thread", [0.0]))
     geo = prof.get("geometry_s", 0.0)
     ray_share = rays / max(rays + cross, 1e-12)
@@ -87,30 +90,31 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
-def raw_mujoco_seconds(world, decisions: int, repeats: int = 3) -> float:
-    """Wall time of ``decisions`` decisions of the same batch stepped by ``mujoco.rollout`` alone: the same
-    model, threads and state, zero motor forces, the objects held where they are (no geometry, observation
-    or reward). The environment's yardstick: the cheapest any MuJoCo-backed version of the task can be."""
-    from mujoco import rollout
+class RawMujocoDecision:
+    """One decision of the same batch stepped by ``mujoco.rollout`` alone, from the environment's current
+    state: the same model, threads and state, zero motor forces, the objects held where they are (no
+    geometry, observation or reward). The environment's yardstick: the cheapest any MuJoCo-backed version
+    of the task can be. The benchmark times one of these before every environment decision, so that the
+    two timings share the machine's state (a separate pass after the run measured +-20 % between runs)."""
 
-    from rllabel.scene.sim import CONTROL_SPEC
+    def __init__(self, world):
+        from mujoco import rollout
 
-    phys = world.physics
-    b, m = world.num_envs, world.num_slots
-    nsub = world.config.physics_steps_per_decision
-    mocap = np.asarray(phys.mocap).reshape(b, 1, -1)
-    control = np.concatenate([np.zeros((b, nsub, 2 * m)), np.repeat(mocap, nsub, 1)], -1)
-    rollout.rollout(phys.model, phys.datas, phys.state.copy(), control, control_spec=CONTROL_SPEC, persistent_pool=True)
-    best = float("inf")
-    for _ in range(repeats):  # the fastest of a few passes: a short timing is otherwise at the mercy of noise
+        from rllabel.scene.sim import CONTROL_SPEC
+
+        self.world, self._rollout, self._spec = world, rollout.rollout, CONTROL_SPEC
+        self(timed=False)  # the first call starts the thread pool
+
+    def __call__(self, timed: bool = True) -> float:
+        phys = self.world.physics
+        b, m = self.world.num_envs, self.world.num_slots
+        nsub = self.world.config.physics_steps_per_decision
+        mocap = np.asarray(phys.mocap).reshape(b, 1, -1)
+        control = np.concatenate([np.zeros((b, nsub, 2 * m)), np.repeat(mocap, nsub, 1)], -1)
         state = phys.state.copy()
         t0 = time.perf_counter()
-        for _ in range(decisions):
-            states, _ = rollout.rollout(phys.model, phys.datas, state, control, control_spec=CONTROL_SPEC,
-                                        persistent_pool=True)
-            state = states[:, -1].copy()
-        best = min(best, time.perf_counter() - t0)
-    return best
+        self._rollout(phys.model, phys.datas, state, control, control_spec=self._spec, persistent_pool=True)
+        return time.perf_counter() - t0 if timed else 0.0
 
 
 def write_json(result: dict, path: str | None) -> None:
@@ -126,7 +130,7 @@ def format_env(result: dict) -> str:
         f"env_decisions_per_s: {result['env_decisions_per_s']:.0f}",
         f"physics_steps_per_s: {result['physics_steps_per_s']:.0f}",
         "breakdown of a decision (% of wall time): " + ", ".join(f"{k} {v:.1f}" for k, v in result["breakdown_pct"].items()),
-        f"raw_mujoco_s: {result['raw_mujoco_s']:.3f} (the same decisions stepped by mujoco.rollout alone)",
+        f"raw_mujoco_s: {result['raw_mujoco_s']:.3f} (the same decisions stepped by mujoco.rollout alone, interleaved)",
         f"env_over_raw_mujoco: {result['env_over_raw_mujoco']:.2f}",
         f"label_decisions_per_s: {result['label_decisions_per_s']:.0f}",
     ])

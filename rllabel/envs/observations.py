@@ -53,7 +53,9 @@ def _nearest_dense(p_l, p_o, present, k, aspect):
         order = np.argpartition(dist, k - 1, axis=-1)[..., :k]
     else:
         order = np.argsort(dist, axis=-1)
-    return order, np.isfinite(np.take_along_axis(dist, order, -1))
+    # The mask by one flat take (np.take_along_axis measured 3x slower for 256 NBA scenes).
+    rows = np.arange(b * n).reshape(b, n, 1) * (2 * n)
+    return order, np.take(valid.reshape(-1), (rows + order).ravel()).reshape(order.shape)
 
 
 def _nearest_kd(p_l, p_o, present, k, aspect):
@@ -117,8 +119,8 @@ def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, objec
     else:
         order, mask = _nearest_dense(p_l, p_o, present, k, cam.aspect)
     kk = order.shape[-1]
-    # One table of absolute candidate features, gathered once, then made relative to the label by one
-    # subtraction: [is_object, position, velocity, normal, leader end].
+    # One table of absolute candidate features, gathered once, then made relative to the label in place:
+    # [is_object, position, velocity, normal, leader end].
     zeros3 = np.zeros_like(p_l)
     cand = np.concatenate([
         np.concatenate([np.zeros((b, n, 1)), p_l, v_l, n_l, p_o], -1),
@@ -127,9 +129,16 @@ def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, objec
     # One flat take instead of broadcast fancy indexing (measured 4-6x faster for a batch of 512 NBA scenes).
     flat = (np.arange(b)[:, None, None] * (2 * n) + order).ravel()
     gathered = np.take(cand.reshape(b * 2 * n, NEIGHBOUR_DIM), flat, axis=0).reshape(order.shape + (NEIGHBOUR_DIM,))
-    rel = np.concatenate([np.zeros((b, n, 1)), p_l, v_l, zeros3, p_l], -1, dtype=np.float32)[:, :, None, :]
-    neigh = gathered - rel
-    neigh[..., 10:13][gathered[..., 0] > 0.5] = 0.0  # objects have no leader end
+    # What each candidate is made relative to, by the label and the candidate's type: a label's leader end
+    # is relative to this label, an object has none (zeros). Gathered the same way, so that the subtraction
+    # runs over two contiguous arrays of the same shape (broadcasting a [13] row over K and masking the
+    # leader columns cost 2-3x more: the inner loops are only 3-13 values long).
+    rel_label = np.concatenate([np.zeros((b, n, 1)), p_l, v_l, zeros3, p_l], -1)
+    rel_object = np.concatenate([np.zeros((b, n, 1)), p_l, v_l, zeros3, zeros3], -1)
+    rel = np.stack([rel_label, rel_object], 2).astype(np.float32).reshape(b * n * 2, NEIGHBOUR_DIM)
+    by_type = (np.arange(b * n).reshape(b, n, 1) * 2 + (order >= n)).ravel()
+    neigh = gathered
+    neigh -= np.take(rel, by_type, axis=0).reshape(gathered.shape)
     neigh[~mask] = 0.0  # empty slots (assignment: cheaper than multiplying by the mask)
     if kk < k:  # fewer candidates than slots: pad
         neigh = np.concatenate([neigh, np.zeros((b, n, k - kk, NEIGHBOUR_DIM), np.float32)], 2)

@@ -12,12 +12,14 @@ object arrives (a label never inherits the previous occupant's offset).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
 from rllabel.data.trajectories import Trajectories
 from rllabel.errors import RLLabelError
+from rllabel.scene.sim import mocap_positions
 
 SLOT_GAP_ROWS = 3
 
@@ -57,6 +59,12 @@ class SceneBank:
     num_decisions: np.ndarray
     """[S] decisions in each scene's episode."""
     scenes: list
+
+    @functools.cached_property
+    def mocap(self) -> np.ndarray:
+        """[S, K, M, 3] the players' mocap positions (absent ones parked under the floor), built once: the
+        world reads a decision's five samples from here instead of rebuilding them every step."""
+        return mocap_positions(self.positions, self.present)
 
     @property
     def num_slots(self) -> int:

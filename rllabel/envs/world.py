@@ -205,7 +205,8 @@ class LabelWorld:
         b_all = np.arange(self.num_envs)
         nsub = cfg.physics_steps_per_decision
         controlled = self.obs.agent_mask
-        a = np.clip(np.nan_to_num(np.asarray(actions, float), nan=0.0), -1.0, 1.0)
+        a = np.clip(np.asarray(actions, float), -1.0, 1.0)  # a new array; infinities become +-1
+        a[np.isnan(a)] = 0.0
         if self.force is not None:  # residual variant: the action corrects the force proposal
             if cfg.residual_dead_band:
                 a = np.where(np.linalg.norm(a, axis=-1, keepdims=True) < cfg.residual_dead_band, 0.0, a)
@@ -217,7 +218,7 @@ class LabelWorld:
         offsets_before = self.physics.offsets.copy() if cfg.reward.offset_path_penalty else None
         ks = self.k[:, None] + np.arange(1, nsub + 1)[None]
         pos, vel, pres, occ = self._at(b_all, ks)
-        mocap = mocap_positions(pos, pres)
+        mocap = self.bank.mocap[self.scene_of[:, None], ks]
         t0 = time.perf_counter() if prof is not None else 0.0
         q, v = self.physics.step(force, mocap)
         if prof is not None:
