@@ -128,6 +128,15 @@ def cmd_eval(args) -> None:
         print(f"wrote {args.out}/metrics.json, per_scene.csv, table.md and rollouts/", file=sys.stderr)
 
 
+
+def _augment_arg(value: str | None) -> tuple[str, ...] | None:
+    """``--augment``: None keeps the recipe's choice, 'none' turns augmentation off, else the named kinds."""
+    if value is None:
+        return None
+    if value.strip().lower() == "none":
+        return ()
+    return tuple(x.strip() for x in value.split(",") if x.strip())
+
 def cmd_train(args) -> None:
     from dataclasses import replace
 
@@ -172,7 +181,7 @@ def cmd_train(args) -> None:
         "teacher_passes": args.teacher_passes, "teacher_prediction": args.teacher,
         "teacher_horizon": args.teacher_horizon, "teacher_updates": args.teacher_updates,
         "residual_dead_band": args.dead_band,
-        "augment": tuple(x.strip() for x in args.augment.split(",") if x.strip()) if args.augment else None,
+        "augment": _augment_arg(args.augment),
     }.items() if v is not None}
     if args.yaw is not None:
         overrides["yaw_range"] = (-args.yaw, args.yaw)
@@ -430,7 +439,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="residual variant: corrections shorter than X count as zero (0 = off)")
     tr.add_argument("--augment", default=None, metavar="mirror,reverse",
                     help="rllabel's augmentation: add the train scenes' mirror images and/or time-reversed copies "
-                         "(validation and test scenes are never augmented)")
+                         "(validation and test scenes are never augmented); 'none' turns off the recipe's "
+                         "(--recipe rllabel augments with both)")
     tr.add_argument("--init-from", default=None, metavar="CHECKPOINT",
                     help="start PPO from this policy checkpoint's actor (and critic) instead of fresh weights")
     tr.add_argument("--initial-offset", type=float, default=None, metavar="F",

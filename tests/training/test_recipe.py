@@ -149,6 +149,10 @@ def test_rllabel_recipe_sets_its_measured_settings_beside_the_authors():
     assert (cfg.gamma, cfg.minibatch, cfg.buffer_size, cfg.clip_value) == (0.9, 256, 20_480, False)
     assert cfg.model.input_norm and (cfg.model.embed, cfg.model.hidden) == (32, 64)
     assert cfg.curriculum == ((0.0, 10 ** 6),)  # every label from the start
+    assert cfg.augment == ("mirror", "reverse")
+    from rllabel.cli import _augment_arg  # --augment none turns it off; no option keeps the recipe's
+
+    assert _augment_arg(None) is None and _augment_arg("none") == () and _augment_arg("mirror, reverse") == cfg.augment
     assert cfg.ratio == "per-component" and cfg.entropy == 0.002  # the rest is the authors' recipe
     assert train_config("stu", recipe="rllabel").horizon == 128
 
