@@ -128,7 +128,6 @@ def cmd_eval(args) -> None:
         print(f"wrote {args.out}/metrics.json, per_scene.csv, table.md and rollouts/", file=sys.stderr)
 
 
-
 def _augment_arg(value: str | None) -> tuple[str, ...] | None:
     """``--augment``: None keeps the recipe's choice, 'none' turns augmentation off, else the named kinds."""
     if value is None:
@@ -136,6 +135,7 @@ def _augment_arg(value: str | None) -> tuple[str, ...] | None:
     if value.strip().lower() == "none":
         return ()
     return tuple(x.strip() for x in value.split(",") if x.strip())
+
 
 def cmd_train(args) -> None:
     from dataclasses import replace
