@@ -103,9 +103,9 @@ class RawMujocoDecision:
         from rllabel.scene.sim import CONTROL_SPEC
 
         self.world, self._rollout, self._spec = world, rollout.rollout, CONTROL_SPEC
-        self(timed=False)  # the first call starts the thread pool
+        self()  # the first call starts the thread pool
 
-    def __call__(self, timed: bool = True) -> float:
+    def __call__(self) -> float:
         phys = self.world.physics
         b, m = self.world.num_envs, self.world.num_slots
         nsub = self.world.config.physics_steps_per_decision
@@ -114,7 +114,7 @@ class RawMujocoDecision:
         state = phys.state.copy()
         t0 = time.perf_counter()
         self._rollout(phys.model, phys.datas, state, control, control_spec=self._spec, persistent_pool=True)
-        return time.perf_counter() - t0 if timed else 0.0
+        return time.perf_counter() - t0
 
 
 def write_json(result: dict, path: str | None) -> None:

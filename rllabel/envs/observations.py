@@ -119,7 +119,7 @@ def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, objec
     else:
         order, mask = _nearest_dense(p_l, p_o, present, k, cam.aspect)
     kk = order.shape[-1]
-    # One table of absolute candidate features, gathered once, then made relative to the label in place:
+    # One table of absolute candidate features, gathered once, then made relative to the label:
     # [is_object, position, velocity, normal, leader end].
     zeros3 = np.zeros_like(p_l)
     cand = np.concatenate([
@@ -128,17 +128,17 @@ def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, objec
     ], 1, dtype=np.float32)  # [B, 2N, 13]
     # One flat take instead of broadcast fancy indexing (measured 4-6x faster for a batch of 512 NBA scenes).
     flat = (np.arange(b)[:, None, None] * (2 * n) + order).ravel()
-    gathered = np.take(cand.reshape(b * 2 * n, NEIGHBOUR_DIM), flat, axis=0).reshape(order.shape + (NEIGHBOUR_DIM,))
-    # What each candidate is made relative to, by the label and the candidate's type: a label's leader end
-    # is relative to this label, an object has none (zeros). Gathered the same way, so that the subtraction
-    # runs over two contiguous arrays of the same shape (broadcasting a [13] row over K and masking the
-    # leader columns cost 2-3x more: the inner loops are only 3-13 values long).
-    rel_label = np.concatenate([np.zeros((b, n, 1)), p_l, v_l, zeros3, p_l], -1)
-    rel_object = np.concatenate([np.zeros((b, n, 1)), p_l, v_l, zeros3, zeros3], -1)
-    rel = np.stack([rel_label, rel_object], 2).astype(np.float32).reshape(b * n * 2, NEIGHBOUR_DIM)
+    neigh = np.take(cand.reshape(b * 2 * n, NEIGHBOUR_DIM), flat, axis=0).reshape(order.shape + (NEIGHBOUR_DIM,))
+    # What each candidate is made relative to, by the label and the candidate's type (0 label, 1 object): a
+    # label's leader end is relative to this label, an object has none (zeros). Gathered the same way, so
+    # that the subtraction runs over two contiguous arrays of the same shape (broadcasting a [13] row over K
+    # and masking the leader columns cost 2-3x more: the inner loops are only 3-13 values long).
+    rel = np.zeros((b, n, 2, NEIGHBOUR_DIM), np.float32)
+    rel[..., 1:4] = p_l[:, :, None]
+    rel[..., 4:7] = v_l[:, :, None]
+    rel[:, :, 0, 10:13] = p_l
     by_type = (np.arange(b * n).reshape(b, n, 1) * 2 + (order >= n)).ravel()
-    neigh = gathered
-    neigh -= np.take(rel, by_type, axis=0).reshape(gathered.shape)
+    neigh -= np.take(rel.reshape(b * n * 2, NEIGHBOUR_DIM), by_type, axis=0).reshape(neigh.shape)
     neigh[~mask] = 0.0  # empty slots (assignment: cheaper than multiplying by the mask)
     if kk < k:  # fewer candidates than slots: pad
         neigh = np.concatenate([neigh, np.zeros((b, n, k - kk, NEIGHBOUR_DIM), np.float32)], 2)
