@@ -35,7 +35,7 @@ import torch
 from torch import nn
 
 from rllabel.errors import RLLabelError
-from rllabel.models.encoder import masked_self_attention, standardise
+from rllabel.models.encoder import embed_neighbours, masked_self_attention, standardise
 from rllabel.runtime.policy import INPUT_NAMES, ONNX_FORMAT, OUTPUT_NAME  # one definition for both sides
 
 PARITY_TOL = 1e-5
@@ -64,7 +64,6 @@ class DeterministicActor(nn.Module):
             raise RLLabelError("this actor's attention layer has an unsupported configuration for export")
         self.attention = att
         self.embed = att.embed_dim
-        self.neigh_dim = self.neighbour_embed[0].in_features - self.embed
         self.input_norm = bool(getattr(enc, "input_norm", False))
         if self.input_norm:  # the encoder's fixed input standardisation (the same tensors)
             for name in ("own_shift", "own_scale", "neighbour_shift", "neighbour_scale"):
@@ -75,12 +74,7 @@ class DeterministicActor(nn.Module):
             own = standardise(own, self.own_shift, self.own_scale)
             neighbours = standardise(neighbours, self.neighbour_shift, self.neighbour_scale)
         e_self = self.self_embed(own)  # [N, E]
-        # The neighbour MLP's first layer reads cat([neighbour, e_self]); splitting its weight avoids
-        # materialising the [N, K, 13 + E] concatenation (same arithmetic up to summation order).
-        lin = self.neighbour_embed[0]
-        w_nb, w_self = lin.weight[:, : self.neigh_dim], lin.weight[:, self.neigh_dim:]
-        pre = neighbours @ w_nb.t() + (e_self @ w_self.t() + lin.bias)[:, None, :]
-        e_nb = self.neighbour_embed[1:](pre)  # the activation (and anything after it)
+        e_nb = embed_neighbours(self.neighbour_embed, neighbours, e_self)
         tokens = torch.cat([e_self[:, None, :], e_nb], 1)  # [N, 1 + K, E]
         valid = torch.cat([torch.ones_like(mask[:, :1]), mask], 1)  # [N, 1 + K]: the self token is never masked
         tokens = self.norm(tokens + masked_self_attention(tokens, valid, self.attention))

@@ -39,17 +39,40 @@ def masked_self_attention(tokens: torch.Tensor, valid: torch.Tensor, attention: 
     these short sequences (16 tokens) took 7-17 % more time for both networks of a PPO minibatch forward and
     backward (``eval/attention_speed.py``); its fused evaluation path cannot be exported to ONNX either. The
     export (``rllabel.export``) uses this function too. Every row needs one valid token.
+
+    Why three projections and an additive mask: slicing one [N, T, 3E] projection into queries, keys and
+    values makes the backward pass zero-fill and scatter that whole tensor once per slice, and ``masked_fill``
+    over [N, H, T, T] broadcasts its mask element by element; projecting with the weight's slices and adding
+    the padding as a -inf bias inside ``baddbmm`` gives the same numbers in less time (a PPO minibatch step of
+    the 32/64 networks: ``eval/attention_speed.py``).
     """
     n, t, e = tokens.shape
     h = attention.num_heads
     d = e // h
-    qkv = tokens @ attention.in_proj_weight.t() + attention.in_proj_bias  # [N, T, 3E]
-    split = lambda x: x.reshape(n, t, h, d).transpose(1, 2)  # [N, H, T, d]
-    q, k, v = split(qkv[..., :e]), split(qkv[..., e:2 * e]), split(qkv[..., 2 * e:])
-    scores = (q * (1.0 / math.sqrt(d))) @ k.transpose(-1, -2)  # [N, H, T, T]
-    scores = scores.masked_fill(~valid[:, None, None, :], float("-inf"))
-    out = (torch.softmax(scores, -1) @ v).transpose(1, 2).reshape(n, t, e)
+    w, b = attention.in_proj_weight, attention.in_proj_bias
+
+    def heads(i: int) -> torch.Tensor:  # projection i (0 query, 1 key, 2 value) as [N * H, T, d]
+        x = nn.functional.linear(tokens, w[i * e:(i + 1) * e], b[i * e:(i + 1) * e])
+        return x.reshape(n, t, h, d).transpose(1, 2).reshape(n * h, t, d)
+
+    pad = torch.zeros(n, 1, 1, t, dtype=tokens.dtype).masked_fill(~valid[:, None, None, :], float("-inf"))
+    pad = pad.expand(n, h, t, t).reshape(n * h, t, t)
+    scores = torch.baddbmm(pad, heads(0), heads(1).transpose(1, 2), alpha=1.0 / math.sqrt(d))  # [N * H, T, T]
+    out = torch.bmm(torch.softmax(scores, -1), heads(2)).reshape(n, h, t, d).transpose(1, 2).reshape(n, t, e)
     return attention.out_proj(out)
+
+
+def embed_neighbours(neighbour_embed: nn.Sequential, neighbours: torch.Tensor, e_self: torch.Tensor) -> torch.Tensor:
+    """``neighbour_embed`` of cat([neighbour, self embedding]) for neighbours [N, K, D] and e_self [N, E].
+
+    The first layer's weight is split into its neighbour and self columns, so that the [N, K, D + E]
+    concatenation is never built and the self part is multiplied once per label instead of once per slot
+    (the same arithmetic up to summation order; the ONNX export uses it too).
+    """
+    lin = neighbour_embed[0]
+    d = neighbours.shape[-1]
+    pre = nn.functional.linear(neighbours, lin.weight[:, :d]) + nn.functional.linear(e_self, lin.weight[:, d:], lin.bias)[:, None, :]
+    return neighbour_embed[1:](pre)  # the activation (and anything after it)
 
 
 ACTIVATIONS = {"relu": nn.ReLU, "swish": nn.SiLU}
@@ -107,7 +130,7 @@ class NeighbourEncoder(nn.Module):
         neighbours = neighbours.reshape(-1, k, neighbours.shape[-1])
         mask = mask.reshape(-1, k).bool()
         e_self = self.self_embed(own)  # [N, E]
-        e_nb = self.neighbour_embed(torch.cat([neighbours, e_self[:, None].expand(-1, k, -1)], -1))
+        e_nb = embed_neighbours(self.neighbour_embed, neighbours, e_self)
         tokens = torch.cat([e_self[:, None], e_nb], 1)  # [N, 1 + K, E]
         valid = torch.cat([torch.ones_like(mask[:, :1]), mask], 1)
         tokens = self.norm(tokens + masked_self_attention(tokens, valid, self.attention))
