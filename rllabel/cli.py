@@ -177,7 +177,7 @@ def cmd_train(args) -> None:
         "curriculum": ((0.0, 10 ** 6),) if args.no_curriculum else ((0.0, args.controlled),) if args.controlled
         else None, "workers": args.workers,
         "threads": args.threads, "init_from": args.init_from, "initial_offset": args.initial_offset,
-        "offset_path_penalty": args.offset_path_penalty,
+        "offset_path_penalty": args.offset_path_penalty, "occlusion_weight": args.occlusion_weight,
         "teacher_passes": args.teacher_passes, "teacher_prediction": args.teacher,
         "teacher_horizon": args.teacher_horizon, "teacher_updates": args.teacher_updates,
         "residual_dead_band": args.dead_band,
@@ -425,6 +425,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--offset-path-penalty", type=float, default=None, metavar="W",
                     help="rllabel's reward variant: penalty per metre a label moves relative to its object "
                          "(prices DIST; 0 = the paper's reward)")
+    tr.add_argument("--occlusion-weight", type=float, default=None, metavar="W",
+                    help="rllabel's reward variant: the occlusion penalty times W in training (1 = the paper's "
+                         "reward; validation is always scored with the paper's)")
     tr.add_argument("--residual", action="store_true",
                     help="rllabel's residual variant: learn corrections to the tuned force baseline's actions")
     tr.add_argument("--teacher-passes", type=int, default=None, metavar="N",

@@ -80,6 +80,10 @@ class TrainConfig:
     offset_path_penalty: float = 0.0
     """rllabel's DIST-pricing reward term per metre of label motion relative to its object (0 = the paper's
     reward; see RewardConfig.offset_path_penalty)."""
+    occlusion_weight: float = 1.0
+    """rllabel's reward variant (1 = the paper's reward): the occlusion penalty is multiplied by this in
+    training, which moves PPO's trade-off from crossings towards occlusions (validation and the faithful
+    reward per label-decision are always scored with the paper's reward)."""
     residual_dead_band: float = 0.0
     """Residual variant: corrections shorter than this count as zero (see LabelEnvConfig.residual_dead_band)."""
     augment: tuple[str, ...] = ()

@@ -28,6 +28,7 @@ from torchrl.objectives import ClipPPOLoss
 
 from rllabel.data.augment import augment_train_split
 from rllabel.envs import config_for, make_env, split_indices
+from rllabel.envs.config import RewardConfig
 from rllabel.errors import RLLabelError
 from rllabel.evaluation.quick import run_quick
 from rllabel.evaluation.rollout import make_world
@@ -118,7 +119,9 @@ registers 'distill', the look-ahead teacher's DAgger passes); each is called as
 
 def faithful_config(env_cfg):
     """The paper's task for scoring: rllabel's reward variants off, the authors' fixed viewpoint."""
-    return replace(env_cfg, reward=replace(env_cfg.reward, offset_path_penalty=0.0), yaw_range=(0.0, 0.0),
+    paper = RewardConfig()
+    return replace(env_cfg, reward=replace(env_cfg.reward, offset_path_penalty=0.0,
+                                           occlusion_penalty=paper.occlusion_penalty), yaw_range=(0.0, 0.0),
                    pitch_range=(45.0, 45.0), initial_offset=0.0)
 
 
@@ -172,6 +175,11 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                          residual_dead_band=cfg.residual_dead_band if residual else 0.0)
     if cfg.offset_path_penalty:
         env_cfg = replace(env_cfg, reward=replace(env_cfg.reward, offset_path_penalty=cfg.offset_path_penalty))
+    if cfg.occlusion_weight != 1.0:
+        if not cfg.occlusion_weight > 0:
+            raise RLLabelError(f"the occlusion weight must be positive, not {cfg.occlusion_weight}")
+        env_cfg = replace(env_cfg, reward=replace(env_cfg.reward,
+                                                  occlusion_penalty=env_cfg.reward.occlusion_penalty * cfg.occlusion_weight))
     # Only the training environment has exploring starts; validation and scoring start above the objects.
     train_env_cfg = replace(env_cfg, initial_offset=cfg.initial_offset)
     val_ids = split_indices(dataset, "val")

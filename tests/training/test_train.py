@@ -59,6 +59,24 @@ def test_resume_continues_from_the_saved_step(tmp_path):
     assert [int(r["iteration"]) for r in rows] == [1, 2, 3, 4]
 
 
+def test_occlusion_weight_changes_the_training_reward_only(tmp_path):
+    """The weighted penalty reaches the training environment; validation stays on the paper's reward, so a
+    weighted run's validation scores and faithful reward compare with everyone else's."""
+    from rllabel.envs import config_for
+    from rllabel.errors import RLLabelError
+    from rllabel.training.ppo import faithful_config
+
+    ds = crowd()
+    train(ds, _tiny(occlusion_weight=2.0), tmp_path / "w", progress=False, tensorboard=False)
+    trained = json.loads((tmp_path / "w" / "config.json").read_text())["env"]["reward"]
+    assert trained["occlusion_penalty"] == pytest.approx(0.2)
+    paper = config_for(ds)
+    weighted = replace(paper, reward=replace(paper.reward, occlusion_penalty=0.2))
+    assert faithful_config(weighted).reward == faithful_config(paper).reward == paper.reward
+    with pytest.raises(RLLabelError, match="occlusion weight"):
+        train(ds, _tiny(occlusion_weight=0.0), tmp_path / "zero", progress=False, tensorboard=False)
+
+
 def test_resume_without_a_checkpoint_is_a_clear_error(tmp_path):
     from rllabel.errors import RLLabelError
 
