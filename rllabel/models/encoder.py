@@ -43,8 +43,8 @@ def masked_self_attention(tokens: torch.Tensor, valid: torch.Tensor, attention: 
     Why three projections and an additive mask: slicing one [N, T, 3E] projection into queries, keys and
     values makes the backward pass zero-fill and scatter that whole tensor once per slice, and ``masked_fill``
     over [N, H, T, T] broadcasts its mask element by element; projecting with the weight's slices and adding
-    the padding as a -inf bias inside ``baddbmm`` gives the same numbers in less time (a PPO minibatch step of
-    the 32/64 networks: ``eval/attention_speed.py``).
+    the padding as a -inf bias inside ``baddbmm`` gives the same numbers (within 1e-7) in less time (a PPO
+    minibatch step of the 32/64 networks: ``eval/attention_speed.py``).
     """
     n, t, e = tokens.shape
     h = attention.num_heads
