@@ -7,7 +7,8 @@ before session 10 (one [N, T, 3E] projection sliced into queries, keys and value
 rllabel's current ``masked_self_attention`` (three projections, the padding as an additive bias in
 ``baddbmm``). The script runs the actor and the critic forward and backward on one PPO minibatch of random
 observations (15 neighbour slots, a fifth of them padded), alternating the versions ``repeats`` times in one
-process so that a busy machine slows them alike, and prints the fastest and the median time of each, and the largest difference between their outputs.
+process so that a busy machine slows them alike, and prints the fastest and the median time of each, and
+the largest difference between their outputs.
 """
 
 from __future__ import annotations
