@@ -178,6 +178,7 @@ def cmd_train(args) -> None:
         else None, "workers": args.workers,
         "threads": args.threads, "init_from": args.init_from, "initial_offset": args.initial_offset,
         "offset_path_penalty": args.offset_path_penalty, "occlusion_weight": args.occlusion_weight,
+        "overlap_feature": True if args.overlap_feature else None,
         "teacher_passes": args.teacher_passes, "teacher_prediction": args.teacher,
         "teacher_horizon": args.teacher_horizon, "teacher_updates": args.teacher_updates,
         "residual_dead_band": args.dead_band,
@@ -428,6 +429,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--occlusion-weight", type=float, default=None, metavar="W",
                     help="rllabel's reward variant: the occlusion penalty times W in training (1 = the paper's "
                          "reward; validation is always scored with the paper's)")
+    tr.add_argument("--overlap-feature", action="store_true",
+                    help="rllabel's observation option: each neighbour also carries the signed share of the "
+                         "label's panel it overlaps on screen (the authors' observation has no such value)")
     tr.add_argument("--residual", action="store_true",
                     help="rllabel's residual variant: learn corrections to the tuned force baseline's actions")
     tr.add_argument("--teacher-passes", type=int, default=None, metavar="N",

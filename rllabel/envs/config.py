@@ -57,6 +57,10 @@ class ObservationConfig:
     """Camera depth is divided by this (m) so features are O(1)."""
     velocity_scale: float = 4.0
     """Velocities are divided by this (m/s, the label speed cap)."""
+    overlap: bool = False
+    """rllabel's option (not the authors'; off = faithful): each neighbour also carries the signed share of the
+    label's panel its screen rectangle overlaps (``observations._overlap``), so that a label sees directly
+    which labels cover it and which objects it covers."""
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,10 @@ expressed in the camera frame. Per label:
   the label, object velocity minus label velocity, object normal (heading);
 * neighbours (K x 13): the K nearest other labels and objects by screen distance, each with a type flag
   (1 object, 0 label), position, velocity and normal relative to the label, and for labels the position of
-  their leader line's object end relative to the label (zeros for objects).
+  their leader line's object end relative to the label (zeros for objects);
+* with ``ObservationConfig.overlap`` (rllabel's option, not the authors'), a 14th neighbour value: the share
+  of the label's panel that the neighbour's screen rectangle overlaps, positive when the neighbour is nearer
+  the camera (it covers the label) and negative when it is farther (the label covers it).
 
 The self vector of the last ``frame_stack`` decisions is stacked by the caller.
 
@@ -27,6 +30,7 @@ from rllabel.geometry.occlusion import Projected
 
 SELF_DIM = 18
 NEIGHBOUR_DIM = 13
+"""Neighbour features of the authors' layout; :func:`neighbour_dim` adds the optional overlap value."""
 HEADING_MIN_SPEED = 0.05
 """Objects slower than this (m/s) have no heading: their normal is zero."""
 
@@ -34,6 +38,67 @@ HEADING_MIN_SPEED = 0.05
 KD_TREE_MIN_LABELS = 64
 """Scenes with more labels than this find neighbours with a k-d tree instead of the all-pairs distance matrix
 (the quadratic cost dominated a placer frame from a few hundred objects on)."""
+
+
+def neighbour_dim(overlap: bool = False) -> int:
+    """Values per neighbour: the authors' 13, and one more with the overlap feature."""
+    return NEIGHBOUR_DIM + (1 if overlap else 0)
+
+
+def screen_extents(layout) -> dict:
+    """What the overlap feature needs of the layout: panel and collider half sizes (m), the panels' facing."""
+    return {"panel": (layout.panel_width / 2, layout.panel_height / 2),
+            "collider": tuple(c / 2 for c in layout.collider_box), "facing": layout.panel_facing}
+
+
+def _tangent_box(centre: np.ndarray, axes: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Tangent-space bounds (min, max) [..., 2] of the box ``centre`` +- each of ``axes`` (camera frame)."""
+    corners = centre[..., None, :]
+    for a in axes:
+        corners = np.concatenate([corners + a[..., None, :], corners - a[..., None, :]], -2)
+    tan = corners[..., :2] / np.maximum(-corners[..., 2:], 1e-6)
+    return tan.min(-2), tan.max(-2)
+
+
+def _overlap(cam: Camera, proj: Projected, order, mask, extents: dict) -> np.ndarray:
+    """Signed share [B, N, K] of each label's screen rectangle that each neighbour's rectangle overlaps.
+
+    Why: a label covered by another label is most of what separates rllabel's trained policies from the
+    authors' (docs/experiments.md). On screen, an overlap is a product of thresholds on relative positions
+    scaled by both depths and by how the panels turn towards the camera, which the encoder otherwise has to
+    learn from the raw features. Each rectangle is the tangent-space bounding box of the panel (turned as
+    the rays see it) or of the object's ray collider; the share is of the label's own rectangle, and the
+    sign says which of the two is nearer the camera (+ it covers the label, - the label covers it).
+    """
+    b, n = proj.label_depth.shape
+    (pw, ph), (cx, cy, cz) = extents["panel"], extents["collider"]
+    c = proj.label_cam
+    if extents["facing"] == "screen":
+        right = np.broadcast_to(np.array([1.0, 0.0, 0.0]), c.shape)
+        up = np.broadcast_to(np.array([0.0, 1.0, 0.0]), c.shape)
+    else:  # the panel faces the camera, its right axis horizontal in the world (``panel_frames``)
+        normal = -c / np.linalg.norm(c, axis=-1, keepdims=True)
+        world_up = cam.rot[:, None, 2, :]  # the world's z axis in camera coordinates
+        right = np.cross(world_up, normal)
+        right /= np.maximum(np.linalg.norm(right, axis=-1, keepdims=True), 1e-12)
+        up = np.cross(normal, right)
+    lab_lo, lab_hi = _tangent_box(c, [right * pw, up * ph])
+    world_axes = [np.broadcast_to(cam.rot[:, None, k, :] * h, proj.object_cam.shape) for k, h in enumerate((cx, cy, cz))]
+    obj_lo, obj_hi = _tangent_box(proj.object_cam, world_axes)
+    lo = np.concatenate([lab_lo, obj_lo], 1).reshape(-1, 2)  # candidates: labels, then objects
+    hi = np.concatenate([lab_hi, obj_hi], 1).reshape(-1, 2)
+    # Nearer = closer to the camera along the line of sight (panels turn to face the camera, so off-axis the
+    # depth along the view direction can order two overlapping panels the wrong way round).
+    dist_l = np.linalg.norm(c, axis=-1)
+    dist = np.concatenate([dist_l, np.linalg.norm(proj.object_cam, axis=-1)], 1).reshape(-1)
+    flat = (np.arange(b)[:, None, None] * (2 * n) + order).ravel()
+    lo_j, hi_j = lo[flat].reshape(order.shape + (2,)), hi[flat].reshape(order.shape + (2,))
+    lo_i, hi_i = lab_lo[:, :, None], lab_hi[:, :, None]
+    side = np.clip(np.minimum(hi_i, hi_j) - np.maximum(lo_i, lo_j), 0.0, None)
+    own = hi_i - lo_i
+    share = side[..., 0] * side[..., 1] / np.maximum(own[..., 0] * own[..., 1], 1e-12)
+    sign = np.where(dist[flat].reshape(order.shape) < dist_l[:, :, None], 1.0, -1.0)
+    return np.where(mask, sign * share, 0.0).astype(np.float32)
 
 
 def _nearest_dense(p_l, p_o, present, k, aspect):
@@ -89,12 +154,14 @@ def ray_points(cam: Camera, cam_xyz: np.ndarray, depth: np.ndarray, depth_scale:
 
 def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, object_vel: np.ndarray,
                       present: np.ndarray, num_neighbours: int, depth_scale: float, velocity_scale: float,
-                      panel_facing: str = "camera"):
+                      panel_facing: str = "camera", overlap_extents=None):
     """Self features [B, N, 18] and neighbour features [B, N, K, 13] (float32), and neighbour mask [B, N, K].
 
     Args:
         label_vel, object_vel: [B, N, 3] world velocities (m/s).
         present: [B, N] bool; absent agents get zero features and no neighbours, and are never neighbours.
+        overlap_extents: :func:`screen_extents` of the layout to append the overlap value (14 per
+            neighbour); None for the authors' 13.
     """
     b, n = present.shape
     rot = cam.rot
@@ -140,7 +207,9 @@ def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, objec
     by_type = (np.arange(b * n).reshape(b, n, 1) * 2 + (order >= n)).ravel()
     neigh -= np.take(rel.reshape(b * n * 2, NEIGHBOUR_DIM), by_type, axis=0).reshape(neigh.shape)
     neigh[~mask] = 0.0  # empty slots (assignment: cheaper than multiplying by the mask)
+    if overlap_extents is not None:
+        neigh = np.concatenate([neigh, _overlap(cam, proj, order, mask, overlap_extents)[..., None]], -1)
     if kk < k:  # fewer candidates than slots: pad
-        neigh = np.concatenate([neigh, np.zeros((b, n, k - kk, NEIGHBOUR_DIM), np.float32)], 2)
+        neigh = np.concatenate([neigh, np.zeros((b, n, k - kk, neigh.shape[-1]), np.float32)], 2)
         mask = np.concatenate([mask, np.zeros((b, n, k - kk), bool)], 2)
     return self_feat, neigh, mask

@@ -15,7 +15,7 @@ from dataclasses import fields
 import numpy as np
 
 from rllabel.envs.config import LabelEnvConfig
-from rllabel.envs.observations import SELF_DIM, build_observation
+from rllabel.envs.observations import SELF_DIM, build_observation, screen_extents
 from rllabel.envs.scene_bank import SceneBank
 from rllabel.envs.types import Observation, Samples, SceneView, StepResult
 from rllabel.geometry.camera import Camera, head_rotation
@@ -154,6 +154,7 @@ class LabelWorld:
         offsets, rel = self.physics.offsets, self.physics.velocities
         lay = cfg.layout
         oc = cfg.observation
+        extents = screen_extents(lay) if oc.overlap else None
 
         def observe(env_ids, pos, vel, pres, offsets, rel):
             cam = self.camera.take(env_ids)
@@ -162,7 +163,7 @@ class LabelWorld:
             vel3 = np.concatenate([vel, np.zeros(vel.shape[:-1] + (1,))], -1)
             lvel3 = vel3 + np.concatenate([rel, np.zeros(rel.shape[:-1] + (1,))], -1)
             return build_observation(cam, proj, lvel3, vel3, pres, oc.num_neighbours, oc.depth_scale,
-                                     oc.velocity_scale, lay.panel_facing)
+                                     oc.velocity_scale, lay.panel_facing, extents)
 
         self_feat, neigh, nmask = self._parallel(observe, pos, vel, pres, offsets, rel)
         if advance:

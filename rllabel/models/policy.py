@@ -10,7 +10,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import torch
@@ -256,10 +256,20 @@ def load_policy(path, env_config=None, name: str = "rl", dataset: str | None = N
                            f"run on {dataset} ({BY_NAME[dataset].kind} settings)")
     actor, dims, model_cfg = actor_from_state(state, path)
     residual = state.get("residual_force") or None
+    overlap = trained_with_overlap(state)
     if env_config is not None:
-        from rllabel.envs.observations import NEIGHBOUR_DIM, SELF_DIM
+        from rllabel.envs.observations import SELF_DIM, neighbour_dim
 
-        expect = (env_config.observation.frame_stack * SELF_DIM + (2 if residual else 0), NEIGHBOUR_DIM, 2)
+        expect = (env_config.observation.frame_stack * SELF_DIM + (2 if residual else 0), neighbour_dim(overlap), 2)
         if tuple(dims) != expect:
             raise RLLabelError(f"checkpoint {path} expects observations {dims}, this configuration gives {expect}")
-    return LearnedPolicy(actor, name, residual, float(state.get("residual_dead_band", 0.0)), model_cfg.action_clip)
+    policy = LearnedPolicy(actor, name, residual, float(state.get("residual_dead_band", 0.0)), model_cfg.action_clip)
+    if overlap and env_config is not None:  # the observation it was trained on, in whatever task it is scored
+        policy.env_overrides["observation"] = replace(env_config.observation, overlap=True)
+    return policy
+
+
+def trained_with_overlap(state: dict) -> bool:
+    """Whether a checkpoint's policy reads the overlap feature (``ObservationConfig.overlap``)."""
+    env = state.get("env")
+    return bool(isinstance(env, dict) and isinstance(env.get("observation"), dict) and env["observation"].get("overlap"))

@@ -33,7 +33,7 @@ from typing import Callable, Hashable, Sequence
 import numpy as np
 
 from rllabel.envs.config import LabelEnvConfig, env_config
-from rllabel.envs.observations import SELF_DIM, build_observation
+from rllabel.envs.observations import SELF_DIM, build_observation, screen_extents
 from rllabel.geometry.camera import DEFAULT_FOVY, DEFAULT_POS, SCREEN_H, SCREEN_W, Camera, head_rotation
 from rllabel.geometry.occlusion import Projected
 from rllabel.runtime.dynamics import impulse_force, substep
@@ -273,7 +273,7 @@ class LabelPlacer:
         lvel = vel + np.concatenate([v_rel, np.zeros((n, 1))], -1)
         self_feat, neigh, mask = build_observation(
             self._camera, proj, lvel[None], vel[None], np.ones((1, n), bool), oc.num_neighbours, oc.depth_scale,
-            oc.velocity_scale, lay.panel_facing)
+            oc.velocity_scale, lay.panel_facing, screen_extents(lay) if oc.overlap else None)
         hist = self._hist[rows]
         hist[:, 1:] = hist[:, :-1]
         hist[:, 0] = self_feat[0]

@@ -84,6 +84,10 @@ class TrainConfig:
     """rllabel's reward variant (1 = the paper's reward): the occlusion penalty is multiplied by this in
     training, which moves PPO's trade-off from crossings towards occlusions (validation and the faithful
     reward per label-decision are always scored with the paper's reward)."""
+    overlap_feature: bool = False
+    """rllabel's observation option (off = the authors' observation): every neighbour also carries the signed
+    share of the label's panel it overlaps on screen (``ObservationConfig.overlap``); the policy keeps it in
+    evaluation, export and the runtime."""
     residual_dead_band: float = 0.0
     """Residual variant: corrections shorter than this count as zero (see LabelEnvConfig.residual_dead_band)."""
     augment: tuple[str, ...] = ()

@@ -175,6 +175,8 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                          residual_dead_band=cfg.residual_dead_band if residual else 0.0)
     if cfg.offset_path_penalty:
         env_cfg = replace(env_cfg, reward=replace(env_cfg.reward, offset_path_penalty=cfg.offset_path_penalty))
+    if cfg.overlap_feature:
+        env_cfg = replace(env_cfg, observation=replace(env_cfg.observation, overlap=True))
     if cfg.occlusion_weight != 1.0:
         if not cfg.occlusion_weight > 0:
             raise RLLabelError(f"the occlusion weight must be positive, not {cfg.occlusion_weight}")

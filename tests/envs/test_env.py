@@ -256,3 +256,37 @@ def test_reward_counts_a_label_covering_its_own_object_as_the_authors_reward_doe
     assert rewards[True, 0.0] == rewards[False, -1.2] == rewards[False, 0.0] == pytest.approx(
         base.reward.occlusion_bonus * steps)
     assert env_config("nba").reward.count_own_object  # the faithful default
+
+
+def _overlap_world(positions):
+    """One frame of objects at ``positions`` [M, 2] (m) with the overlap feature on."""
+    pos = np.repeat(np.asarray(positions, float)[None], 30, 0)
+    traj = Trajectories(pos, np.ones(pos.shape[:2], bool), 0.04, tuple(f"o{i}" for i in range(len(positions))))
+    cfg = env_config("nba")
+    world = make_world([traj], "court", replace(cfg, observation=replace(cfg.observation, overlap=True)))
+    return world, world.reset(scene_ids=[0])
+
+
+def _label_overlap(obs, i):
+    """Label i's overlap value with the other label (the neighbour with type 0)."""
+    neigh, mask = obs.neighbours[0, i], obs.neighbour_mask[0, i]
+    return float(neigh[mask & (neigh[:, 0] == 0), 13][0])
+
+
+def test_overlap_feature_says_which_label_covers_which():
+    """Off by default (the authors' 13 values); on, a 14th value per neighbour whose sign says who is in front."""
+    assert _env([line_scene(2)], num_envs=1).observation_spec["agents", "observation", "neighbours"].shape[-1] == 13
+    # Apart on screen: no overlap with anything.
+    world, obs = _overlap_world([[-1.0, 0.0], [1.0, 0.0]])
+    assert obs.neighbours.shape[-1] == 14 and np.all(obs.neighbours[..., 13] == 0)
+    # Object 1 a little behind object 0 (the camera looks along +y): label 1 is covered by label 0.
+    world, obs = _overlap_world([[0.0, 0.0], [0.0, 0.3]])
+    behind, front = _label_overlap(obs, 1), _label_overlap(obs, 0)
+    assert 0.2 < behind < 1.0 and -1.0 < front < -0.2
+    world.step(np.zeros((1, world.num_slots, 2)))
+    assert world._covered(world.last.first_hit)[0, -1].tolist() == [0, 1]  # the rays agree on who is behind
+    # Moving the back object sideways shrinks the share, to nothing once the panels are a width apart.
+    shares = [_label_overlap(_overlap_world([[0.0, 0.0], [dx, 0.3]])[1], 1) for dx in (0.0, 0.3, 0.6, 1.2)]
+    assert shares[0] > shares[1] > shares[2] > 0 and shares[3] == 0
+    # Identical rectangles overlap completely.
+    assert abs(_label_overlap(_overlap_world([[0.0, 0.0], [0.0, 0.0]])[1], 1)) == pytest.approx(1.0)

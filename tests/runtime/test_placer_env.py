@@ -57,3 +57,38 @@ def test_campus_scene_with_objects_entering_and_leaving(tiny_ckpt, tmp_path):
     dev = replay(LabelPlacer(tmp_path / "stu.onnx"), world, rec)
     print(f"campus scene: max deviation {dev * 1e3:.6f} mm")
     assert dev <= TOL_M
+
+
+def test_overlap_feature_travels_to_the_runtime(tmp_path):
+    """A policy that reads the overlap feature: its export carries the setting, and the placer rebuilds the
+    same 14-value neighbours as the environment (same trajectories within 1 mm, NBA scene 0, 5 s)."""
+    from dataclasses import replace
+
+    import torch
+
+    from rllabel.data import load_dataset
+    from rllabel.envs import config_for
+    from rllabel.evaluation.rollout import make_world, record
+    from rllabel.export import export_onnx
+    from rllabel.models.policy import load_policy, make_actor, policy_state
+
+    from runtime_helpers import TINY
+
+    ds = load_dataset("nba")
+    cfg = config_for(ds)
+    cfg = replace(cfg, observation=replace(cfg.observation, overlap=True))
+    torch.manual_seed(0)
+    actor = make_actor(54, 14, 2, TINY)
+    actor.module[0].module.loc.weight.data.mul_(100.0)
+    ckpt = tmp_path / "overlap.pt"
+    torch.save(policy_state(actor, (54, 14, 2), TINY, "nba", {"env": cfg.to_dict()}), ckpt)
+    policy = load_policy(ckpt, config_for(ds))
+    assert policy.env_overrides["observation"].overlap  # scored with the observation it was trained on
+    scene = ds.scenes[0]
+    short = replace(scene, positions=scene.positions[:125], present=scene.present[:125])
+    world = make_world([short], ds.kind, cfg)
+    rec = record(world, policy)
+    export_onnx(ckpt, tmp_path / "overlap.onnx")
+    placer = LabelPlacer(tmp_path / "overlap.onnx")
+    assert placer.config.observation.overlap
+    assert replay(placer, world, rec) <= TOL_M

@@ -77,6 +77,21 @@ def test_occlusion_weight_changes_the_training_reward_only(tmp_path):
         train(ds, _tiny(occlusion_weight=0.0), tmp_path / "zero", progress=False, tensorboard=False)
 
 
+def test_overlap_feature_run_keeps_its_observation_for_scoring(tmp_path):
+    """``--overlap-feature`` reaches the training and validation environments and the checkpoint, so the
+    harness scores the policy on the observation it was trained on."""
+    from rllabel.envs import config_for
+    from rllabel.evaluation.harness import evaluate
+
+    ds = crowd()
+    train(ds, _tiny(overlap_feature=True), tmp_path / "o", progress=False, tensorboard=False)
+    assert json.loads((tmp_path / "o" / "config.json").read_text())["env"]["observation"]["overlap"] is True
+    policy = load_policy(tmp_path / "o" / "best.pt", config_for(ds))
+    assert policy.env_overrides["observation"].overlap
+    result = evaluate(ds, "test", [("rl", "rl", str(tmp_path / "o" / "best.pt"))], log=lambda *a: None)
+    assert np.isfinite(result["methods"]["rl"]["OCC"])
+
+
 def test_resume_without_a_checkpoint_is_a_clear_error(tmp_path):
     from rllabel.errors import RLLabelError
 
