@@ -182,7 +182,7 @@ def cmd_train(args) -> None:
         "teacher_passes": args.teacher_passes, "teacher_prediction": args.teacher,
         "teacher_horizon": args.teacher_horizon, "teacher_updates": args.teacher_updates,
         "residual_dead_band": args.dead_band,
-        "augment": _augment_arg(args.augment),
+        "augment": _augment_arg(args.augment), "extra_train": args.extra_train,
     }.items() if v is not None}
     if args.yaw is not None:
         overrides["yaw_range"] = (-args.yaw, args.yaw)
@@ -429,6 +429,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--occlusion-weight", type=float, default=None, metavar="W",
                     help="rllabel's reward variant: the occlusion penalty times W in training (1 = the paper's "
                          "reward; validation is always scored with the paper's)")
+    tr.add_argument("--extra-train", choices=["nba-quarter"], default=None,
+                    help="rllabel's extra train scenes: nba-quarter adds the 15 s windows of the NBA quarter "
+                         "that none of the paper's scenes uses (validation and test unchanged)")
     tr.add_argument("--overlap-feature", action="store_true",
                     help="rllabel's observation option: each neighbour also carries the signed share of the "
                          "label's panel it overlaps on screen (the authors' observation has no such value)")

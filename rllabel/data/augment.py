@@ -1,4 +1,5 @@
-"""More training scenes from the same recordings: the mirror image and the recording played backwards.
+"""More training scenes from the same recordings: the mirror image, the recording played backwards, and the
+rest of the NBA quarter the paper's scenes were cut from.
 
 Why: a data set has only 16 train scenes, and the learned policies peak early and then
 drift, which looks like overfitting. Both transformations keep what a label sees physically plausible.
@@ -17,9 +18,11 @@ import numpy as np
 
 from rllabel.data.registry import Dataset
 from rllabel.data.trajectories import Trajectories, map_frame_meta
-from rllabel.errors import RLLabelError
+from rllabel.errors import DataError, RLLabelError
 
 AUGMENTATIONS = ("mirror", "reverse")
+EXTRA_TRAIN = ("nba-quarter",)
+"""Sources of extra train scenes (``TrainConfig.extra_train``)."""
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -69,3 +72,54 @@ def augment_train_split(dataset: Dataset, kinds: tuple[str, ...]) -> Dataset:
                 train.append(len(scenes))
                 scenes.append(traj)
     return replace(dataset, scenes=scenes, splits={**dataset.splits, "train": train})
+
+
+def nba_quarter_scenes(folder=None) -> list[Trajectories]:
+    """The 15 s windows of the CLE @ GSW first quarter that share no frame with any of the paper's 26 scenes.
+
+    Why: the paper's scenes take 26 windows of the quarter (``nba.PAPER_SCENE_POS_DATA_ROWS``); the rest of it
+    is recorded tracking of the same game that no split uses. The windows follow the paper's scene rules
+    (``scenes.court_scenes``: no stoppage, teleport or line-up change inside) and keep only the players present
+    in them (ten); they are in the paper scenes' frame (the two files agree exactly on the shared rows).
+    """
+    from rllabel.data import nba, scenes
+    from rllabel.data.paths import data_root
+    from rllabel.data.trajectories import check_motion
+
+    if folder is None:
+        root = data_root()
+        folder = None if root is None else root / "nba" / "cle_at_gsw_2015-12-25_q1"
+    if folder is None or not folder.is_dir():
+        raise DataError("--extra-train nba-quarter needs the SportVU quarter nba/cle_at_gsw_2015-12-25_q1/ "
+                        "(pos_data_*.csv) in the data folder (see 'rllabel data download')")
+    rec = nba.load_sportvu_player_csvs(folder)
+    breaks = scenes.court_breaks(rec)
+    for start in nba.PAPER_SCENE_POS_DATA_ROWS:  # no window may share a frame with a paper scene
+        breaks[max(0, start - 1):start + scenes.SCENE_FRAMES] = True
+    out = []
+    for s in scenes.greedy_windows(breaks):
+        window = scenes.slice_frames(rec, s, s + scenes.SCENE_FRAMES, source=f"{rec.source}[{s}:{s + scenes.SCENE_FRAMES}]")
+        window = scenes.select_objects(window, window.present.any(0))
+        window = replace(window, positions=_frozen(window.positions), present=_frozen(window.present),
+                         meta={**window.meta, "pos_data_start_row": s, "extra_train": "nba-quarter"})
+        out.append(check_motion(window, "court"))
+    return out
+
+
+def add_extra_train(dataset: Dataset, source: str) -> Dataset:
+    """``dataset`` with ``source``'s scenes appended to the scenes and the train split ('' = unchanged)."""
+    if not source:
+        return dataset
+    if source not in EXTRA_TRAIN:
+        raise RLLabelError(f"unknown extra train scenes {source!r}; expected one of {', '.join(EXTRA_TRAIN)}")
+    if dataset.name != "nba" or dataset.synthetic:
+        raise RLLabelError(f"--extra-train {source} adds NBA court scenes; it needs the nba data set, not {dataset.name}")
+    extra = nba_quarter_scenes()
+    first = len(dataset.scenes)
+    return replace(dataset, scenes=list(dataset.scenes) + extra,
+                   splits={**dataset.splits, "train": list(dataset.splits["train"]) + list(range(first, first + len(extra)))})
+
+
+def training_scenes(dataset: Dataset, extra: str = "", augment: tuple[str, ...] = ()) -> Dataset:
+    """The scenes a training run sees: the extra train scenes added, then every train scene augmented."""
+    return augment_train_split(add_extra_train(dataset, extra), augment)

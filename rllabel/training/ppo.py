@@ -26,7 +26,7 @@ from tensordict import TensorDict
 from torchrl.collectors import Collector
 from torchrl.objectives import ClipPPOLoss
 
-from rllabel.data.augment import augment_train_split
+from rllabel.data.augment import training_scenes
 from rllabel.envs import config_for, make_env, split_indices
 from rllabel.envs.config import RewardConfig
 from rllabel.errors import RLLabelError
@@ -64,15 +64,16 @@ def _agent_dones(data: TensorDict) -> None:
 class EnvFactory:
     """Builds a training environment inside a collector worker process (picklable: data loaded there)."""
 
-    def __init__(self, dataset_name: str, num_envs: int, seed: int, config, augment: tuple[str, ...] = ()):
+    def __init__(self, dataset_name: str, num_envs: int, seed: int, config, augment: tuple[str, ...] = (),
+                 extra_train: str = ""):
         self.dataset_name, self.num_envs, self.seed, self.config = dataset_name, num_envs, seed, config
-        self.augment = augment
+        self.augment, self.extra_train = augment, extra_train
 
     def __call__(self):
         from rllabel.data import load_dataset
 
         torch.set_num_threads(1)
-        dataset = augment_train_split(load_dataset(self.dataset_name), self.augment)
+        dataset = training_scenes(load_dataset(self.dataset_name), self.extra_train, self.augment)
         return make_env(dataset, "train", num_envs=self.num_envs, seed=self.seed, config=self.config)
 
 
@@ -87,8 +88,8 @@ def make_collector(dataset, env, actor, env_cfg, cfg: TrainConfig):
         raise RLLabelError("collection in several processes cannot follow the curriculum; add --no-curriculum")
     if cfg.num_envs % cfg.workers:
         raise RLLabelError(f"--num-envs {cfg.num_envs} must be a multiple of --workers {cfg.workers}")
-    factories = [EnvFactory(dataset.name, cfg.num_envs // cfg.workers, cfg.seed + 1000 * i, env_cfg, cfg.augment)
-                 for i in range(cfg.workers)]
+    factories = [EnvFactory(dataset.name, cfg.num_envs // cfg.workers, cfg.seed + 1000 * i, env_cfg, cfg.augment,
+                            cfg.extra_train) for i in range(cfg.workers)]
     return MultiSyncCollector(factories, actor, frames_per_batch=frames, total_frames=-1)
 
 
@@ -164,8 +165,8 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    # Augmented copies join the train split only; validation scenes keep their indices.
-    dataset = augment_train_split(dataset, cfg.augment)
+    # Extra and augmented scenes join the train split only; validation scenes keep their indices.
+    dataset = training_scenes(dataset, cfg.extra_train, cfg.augment)
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     residual = profile(dataset).key if cfg.residual else None
@@ -221,6 +222,9 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
         # Compared as configurations: a checkpoint written before a model field existed has that field's old value.
         if saved.get("dims") != list(dims) or ModelConfig.from_dict(saved.get("model") or {}) != cfg.model:
             raise RLLabelError(f"{ckpt_path} was trained with a different model or observation; start a new --out")
+        if saved.get("extra_train", "") != cfg.extra_train:
+            raise RLLabelError(f"{ckpt_path} was trained with extra train scenes {saved.get('extra_train', '')!r}, "
+                               f"not {cfg.extra_train!r}; resume with the run's own settings or start a new --out")
         if tuple(saved.get("augment", ())) != tuple(cfg.augment):
             raise RLLabelError(f"{ckpt_path} was trained with augmentation {list(saved.get('augment', ()))}, "
                                f"not {list(cfg.augment)}; resume with the run's own settings or start a new --out")
@@ -242,7 +246,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
             "step": state["step"], "iteration": state["iteration"], "best": state["best"],
             "wall_s": state["wall_s"], "torch_rng": torch.get_rng_state(),
             "np_rng": json.dumps(env.world.rng.bit_generator.state),
-            "augment": list(cfg.augment),
+            "augment": list(cfg.augment), "extra_train": cfg.extra_train,
             "warm_start_done": state["warm_start_done"],
         }, ckpt_path)
 

@@ -87,3 +87,34 @@ def test_training_with_augmentation_trains_on_the_copies_and_resumes_only_with_t
     more = ppo.train(ds, _tiny(augment=("mirror",), total_steps=first["steps"] * 2), tmp_path, resume=True,
                      progress=False, tensorboard=False)
     assert more["steps"] > first["steps"]
+
+
+def test_the_rest_of_the_nba_quarter_adds_train_scenes_that_share_no_frame_with_a_paper_scene():
+    """--extra-train nba-quarter: clean 15 s windows of the quarter outside the paper's 26 scenes, train only."""
+    from rllabel.data import nba
+    from rllabel.data.augment import add_extra_train, training_scenes
+    from tests.conftest import require_real_data
+
+    require_real_data("nba/cle_at_gsw_2015-12-25_q1")
+    ds = load_dataset("nba")
+    more = add_extra_train(ds, "nba-quarter")
+    extra = [more.scenes[i] for i in more.splits["train"][len(ds.splits["train"]):]]
+    assert len(extra) == 12
+    paper = np.array(nba.PAPER_SCENE_POS_DATA_ROWS)
+    for scene in extra:
+        start = scene.meta["pos_data_start_row"]
+        assert np.all((start + 376 <= paper) | (paper + 376 <= start))  # no frame in common with any paper scene
+        assert scene.positions.shape == (376, 10, 2) and scene.present.all()  # the ten players on court
+    for split in ("val", "test"):
+        assert more.splits[split] == ds.splits[split]
+    # The paper's scenes are windows of the same files in the same frame: scene 0 is rows 26-401 of pos_data.
+    rec = nba.load_sportvu_player_csvs(require_real_data() / "nba" / "cle_at_gsw_2015-12-25_q1")
+    window = rec.positions[26:26 + 376][:, rec.present[26:26 + 376].all(0)]
+    gap = np.linalg.norm(ds.scenes[0].positions[:, :, None] - window[:, None], axis=-1).min(-1)
+    assert gap.max() < 1e-6
+    # Augmentation applies to the extra scenes too.
+    assert len(training_scenes(ds, "nba-quarter", ("mirror",)).splits["train"]) == 2 * (16 + 12)
+    with pytest.raises(RLLabelError, match="nba data set"):
+        add_extra_train(load_dataset("stu"), "nba-quarter")
+    with pytest.raises(RLLabelError, match="unknown extra train scenes"):
+        add_extra_train(ds, "nba-season")
