@@ -98,7 +98,8 @@ def nba_quarter_scenes(folder=None) -> list[Trajectories]:
         breaks[max(0, start - 1):start + scenes.SCENE_FRAMES] = True
     out = []
     for s in scenes.greedy_windows(breaks):
-        window = scenes.slice_frames(rec, s, s + scenes.SCENE_FRAMES, source=f"{rec.source}[{s}:{s + scenes.SCENE_FRAMES}]")
+        stop = s + scenes.SCENE_FRAMES
+        window = scenes.slice_frames(rec, s, stop, source=f"{rec.source}[{s}:{stop}]")
         window = scenes.select_objects(window, window.present.any(0))
         window = replace(window, positions=_frozen(window.positions), present=_frozen(window.present),
                          meta={**window.meta, "pos_data_start_row": s, "extra_train": "nba-quarter"})
@@ -113,11 +114,12 @@ def add_extra_train(dataset: Dataset, source: str) -> Dataset:
     if source not in EXTRA_TRAIN:
         raise RLLabelError(f"unknown extra train scenes {source!r}; expected one of {', '.join(EXTRA_TRAIN)}")
     if dataset.name != "nba" or dataset.synthetic:
-        raise RLLabelError(f"--extra-train {source} adds NBA court scenes; it needs the nba data set, not {dataset.name}")
+        raise RLLabelError(f"--extra-train {source} adds NBA court scenes; it needs the nba data set, "
+                           f"not {dataset.name}")
     extra = nba_quarter_scenes()
     first = len(dataset.scenes)
-    return replace(dataset, scenes=list(dataset.scenes) + extra,
-                   splits={**dataset.splits, "train": list(dataset.splits["train"]) + list(range(first, first + len(extra)))})
+    train = list(dataset.splits["train"]) + list(range(first, first + len(extra)))
+    return replace(dataset, scenes=list(dataset.scenes) + extra, splits={**dataset.splits, "train": train})
 
 
 def training_scenes(dataset: Dataset, extra: str = "", augment: tuple[str, ...] = ()) -> Dataset:

@@ -2,8 +2,9 @@
 
 Layout of a step's tensordict (``B`` scenes, ``M`` agent slots, ``K`` neighbours):
 
-* ``("agents", "observation", "own")`` [B, M, 54] (the label's own stacked state), ``("agents", "observation", "neighbours")``
-  [B, M, K, 13], ``("agents", "observation", "neighbour_mask")`` [B, M, K];
+* ``("agents", "observation", "own")`` [B, M, 54] (the label's own stacked state),
+  ``("agents", "observation", "neighbours")`` [B, M, K, 13] (14 with ``ObservationConfig.overlap``),
+  ``("agents", "observation", "neighbour_mask")`` [B, M, K];
 * ``("agents", "mask")`` [B, M]: the slot holds a present, policy-controlled label. Padded or absent
   slots and labels outside the curriculum's count are False: their reward is 0 and their action ignored;
 * ``("agents", "action")`` [B, M, 2]: in [-1, 1], or with ``action_clip`` c > 1 any real x, which the

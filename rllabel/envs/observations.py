@@ -83,7 +83,8 @@ def _overlap(cam: Camera, proj: Projected, order, mask, extents: dict) -> np.nda
         right /= np.maximum(np.linalg.norm(right, axis=-1, keepdims=True), 1e-12)
         up = np.cross(normal, right)
     lab_lo, lab_hi = _tangent_box(c, [right * pw, up * ph])
-    world_axes = [np.broadcast_to(cam.rot[:, None, k, :] * h, proj.object_cam.shape) for k, h in enumerate((cx, cy, cz))]
+    world_axes = [np.broadcast_to(cam.rot[:, None, k, :] * h, proj.object_cam.shape)
+                  for k, h in enumerate((cx, cy, cz))]
     obj_lo, obj_hi = _tangent_box(proj.object_cam, world_axes)
     lo = np.concatenate([lab_lo, obj_lo], 1).reshape(-1, 2)  # candidates: labels, then objects
     hi = np.concatenate([lab_hi, obj_hi], 1).reshape(-1, 2)

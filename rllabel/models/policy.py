@@ -272,4 +272,5 @@ def load_policy(path, env_config=None, name: str = "rl", dataset: str | None = N
 def trained_with_overlap(state: dict) -> bool:
     """Whether a checkpoint's policy reads the overlap feature (``ObservationConfig.overlap``)."""
     env = state.get("env")
-    return bool(isinstance(env, dict) and isinstance(env.get("observation"), dict) and env["observation"].get("overlap"))
+    obs = env.get("observation") if isinstance(env, dict) else None
+    return bool(isinstance(obs, dict) and obs.get("overlap"))
