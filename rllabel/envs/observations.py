@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from rllabel.geometry.camera import Camera
-from rllabel.geometry.occlusion import Projected
+from rllabel.geometry.occlusion import Projected, panel_frames
 
 SELF_DIM = 18
 NEIGHBOUR_DIM = 13
@@ -45,10 +45,9 @@ def neighbour_dim(overlap: bool = False) -> int:
     return NEIGHBOUR_DIM + (1 if overlap else 0)
 
 
-def screen_extents(layout) -> dict:
-    """What the overlap feature needs of the layout: panel and collider half sizes (m), the panels' facing."""
-    return {"panel": (layout.panel_width / 2, layout.panel_height / 2),
-            "collider": tuple(c / 2 for c in layout.collider_box), "facing": layout.panel_facing}
+def screen_extents(layout) -> tuple[tuple[float, float], tuple[float, float, float]]:
+    """What the overlap feature needs of the layout: panel and ray-collider half sizes (m)."""
+    return (layout.panel_width / 2, layout.panel_height / 2), tuple(c / 2 for c in layout.collider_box)
 
 
 def _tangent_box(centre: np.ndarray, axes: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -60,28 +59,23 @@ def _tangent_box(centre: np.ndarray, axes: list[np.ndarray]) -> tuple[np.ndarray
     return tan.min(-2), tan.max(-2)
 
 
-def _overlap(cam: Camera, proj: Projected, order, mask, extents: dict) -> np.ndarray:
+def _overlap(cam: Camera, proj: Projected, order, mask, extents, panel_facing: str) -> np.ndarray:
     """Signed share [B, N, K] of each label's screen rectangle that each neighbour's rectangle overlaps.
 
     Why: a label covered by another label is most of what separates rllabel's trained policies from the
     authors' (docs/experiments.md). On screen, an overlap is a product of thresholds on relative positions
     scaled by both depths and by how the panels turn towards the camera, which the encoder otherwise has to
     learn from the raw features. Each rectangle is the tangent-space bounding box of the panel (turned as
-    the rays see it) or of the object's ray collider; the share is of the label's own rectangle, and the
-    sign says which of the two is nearer the camera (+ it covers the label, - the label covers it).
+    the rays see it: ``panel_frames``) or of the object's ray collider; the share is of the label's own
+    rectangle, and the sign says which of the two is nearer the camera (+ it covers the label, - the label
+    covers it).
     """
     b, n = proj.label_depth.shape
-    (pw, ph), (cx, cy, cz) = extents["panel"], extents["collider"]
+    (pw, ph), (cx, cy, cz) = extents
     c = proj.label_cam
-    if extents["facing"] == "screen":
-        right = np.broadcast_to(np.array([1.0, 0.0, 0.0]), c.shape)
-        up = np.broadcast_to(np.array([0.0, 1.0, 0.0]), c.shape)
-    else:  # the panel faces the camera, its right axis horizontal in the world (``panel_frames``)
-        normal = -c / np.linalg.norm(c, axis=-1, keepdims=True)
-        world_up = cam.rot[:, None, 2, :]  # the world's z axis in camera coordinates
-        right = np.cross(world_up, normal)
-        right /= np.maximum(np.linalg.norm(right, axis=-1, keepdims=True), 1e-12)
-        up = np.cross(normal, right)
+    label_world = cam.pos[:, None, :] + np.matmul(c, np.swapaxes(cam.rot, -1, -2))
+    right, up, _ = panel_frames(cam, label_world, panel_facing)
+    right, up = np.matmul(right, cam.rot), np.matmul(up, cam.rot)  # world axes -> camera coordinates
     lab_lo, lab_hi = _tangent_box(c, [right * pw, up * ph])
     world_axes = [np.broadcast_to(cam.rot[:, None, k, :] * h, proj.object_cam.shape)
                   for k, h in enumerate((cx, cy, cz))]
@@ -209,7 +203,7 @@ def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, objec
     neigh -= np.take(rel.reshape(b * n * 2, NEIGHBOUR_DIM), by_type, axis=0).reshape(neigh.shape)
     neigh[~mask] = 0.0  # empty slots (assignment: cheaper than multiplying by the mask)
     if overlap_extents is not None:
-        neigh = np.concatenate([neigh, _overlap(cam, proj, order, mask, overlap_extents)[..., None]], -1)
+        neigh = np.concatenate([neigh, _overlap(cam, proj, order, mask, overlap_extents, panel_facing)[..., None]], -1)
     if kk < k:  # fewer candidates than slots: pad
         neigh = np.concatenate([neigh, np.zeros((b, n, k - kk, neigh.shape[-1]), np.float32)], 2)
         mask = np.concatenate([mask, np.zeros((b, n, k - kk), bool)], 2)

@@ -271,6 +271,7 @@ def load_policy(path, env_config=None, name: str = "rl", dataset: str | None = N
 
 def trained_with_overlap(state: dict) -> bool:
     """Whether a checkpoint's policy reads the overlap feature (``ObservationConfig.overlap``)."""
-    env = state.get("env")
-    obs = env.get("observation") if isinstance(env, dict) else None
-    return bool(isinstance(obs, dict) and obs.get("overlap"))
+    from rllabel.envs.config import LabelEnvConfig
+
+    env = state.get("env")  # checkpoints written before the configuration travelled with them have none
+    return isinstance(env, dict) and LabelEnvConfig.from_dict(env).observation.overlap
