@@ -1,27 +1,23 @@
-"""The shipped policies load safely and place labels well on the real NBA test scenes.
+"""The shipped policies load safely, and the NBA one beats both yardsticks on the real NBA test scenes.
 
-On the six NBA test scenes the shipped policy beats the tuned force baseline on OCC and INT and stays within
-10 % of its extra distance (README, RL section: +4.29 m against +4.09 m; it does not beat it on DIST), and
-it has far fewer occlusions than no management and far fewer leader crossings and less extra distance than
-the published Force baseline.
+``policies/nba.pt`` is a direct policy trained by ``rllabel train`` (no force baseline inside it). On the six
+NBA test scenes, scored by the same harness as the README's Table 2, it must have fewer occlusions and
+fewer leader crossings than both the tuned force baseline and the authors' trained policy, and less extra
+distance than the authors' policy; and it must export to ONNX and run in the AR runtime as it runs in the
+environment.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
 import pytest
 import torch
 
-from rllabel.baselines.force import TUNED, ForceBaseline
-from rllabel.baselines.force_published import ForcePublished
-from rllabel.baselines.no_management import NoManagement
 from rllabel.data import load_dataset
-from rllabel.envs import config_for, split_indices
-from rllabel.evaluation.quick import run_quick
-from rllabel.evaluation.rollout import make_world
-from rllabel.models.policy import load_policy
+from rllabel.envs import config_for
+from rllabel.evaluation.harness import evaluate, parse_methods
 from tests.conftest import require_real_data
 
 POLICIES = Path(__file__).resolve().parents[2] / "policies"
@@ -37,25 +33,40 @@ def test_shipped_policy_loads_with_weights_only(name):
     assert path.stat().st_size < 5 * 2**20
 
 
-def test_shipped_nba_policy_on_the_test_scenes():
+def test_shipped_nba_policy_beats_force_and_the_authors_policy_on_the_test_scenes():
     require_real_data("nba")
+    require_real_data("authors_models")
     ds = load_dataset("nba")
-    cfg = config_for(ds)
-    ids = split_indices(ds, "test")
-    scenes = [ds.scenes[i] for i in ids]
-    policy = load_policy(POLICIES / "nba.pt", cfg)
-    rl_cfg = config_for(ds, **policy.env_overrides)
+    methods = parse_methods(f"no,force-published,force,authors,rl={POLICIES / 'nba.pt'}")
+    scores = evaluate(ds, "test", methods, log=lambda *a, **k: None)["methods"]
+    rl, force, authors = scores["rl"], scores["force"], scores["authors"]
+    assert rl["OCC"] < 0.5 * scores["no"]["OCC"]
+    assert rl["INT"] < 0.5 * scores["force-published"]["INT"]
+    for other, name in ((force, "force"), (authors, "authors")):
+        assert rl["OCC"] < other["OCC"] and rl["INT"] < other["INT"], (
+            f"rl OCC/INT {rl['OCC']:.4f}/{rl['INT']:.4f} vs {name} {other['OCC']:.4f}/{other['INT']:.4f}")
+    assert rl["DIST_m"] < authors["DIST_m"], f"rl DIST {rl['DIST_m']:.2f} m vs authors {authors['DIST_m']:.2f} m"
 
-    def pooled(world, pol):
-        m = run_quick(world, pol, np.arange(len(scenes)))
-        f = m["label_frames"]
-        return (m["OCC"] * f).sum() / f.sum(), (m["INT"] * f).sum() / f.sum(), m["extra_m"].sum() / m["labels"].sum()
 
-    rl = pooled(make_world(scenes, ds.kind, rl_cfg), policy)
-    no = pooled(make_world(scenes, ds.kind, cfg), NoManagement())
-    fp = pooled(make_world(scenes, ds.kind, cfg), ForcePublished(cfg.layout))
-    force = pooled(make_world(scenes, ds.kind, cfg), ForceBaseline(cfg, TUNED["nba"]))
-    assert rl[0] < 0.5 * no[0]
-    assert rl[1] < 0.5 * fp[1] and rl[2] < 0.5 * fp[2]
-    assert rl[0] < force[0] and rl[1] < force[1], f"rl OCC/INT {rl[:2]} vs force {force[:2]}"
-    assert rl[2] < 1.1 * force[2], f"rl DIST {rl[2]:.2f} m vs force {force[2]:.2f} m"
+def test_shipped_nba_policy_exports_and_runs_in_the_runtime(tmp_path):
+    """``rllabel export`` of the shipped file, then ``LabelPlacer`` replays 5 s of NBA test scene 0 within 1 mm
+    of the environment (the observation it was trained with, overlap feature included, travels in the file)."""
+    require_real_data("nba")
+    from rllabel.evaluation.rollout import make_world, record
+    from rllabel.export import export_onnx
+    from rllabel.models.policy import load_policy
+    from rllabel.runtime import LabelPlacer
+    from tests.runtime.runtime_helpers import replay
+
+    ds = load_dataset("nba")
+    policy = load_policy(POLICIES / "nba.pt", config_for(ds))
+    assert "residual_force" not in policy.env_overrides, "the shipped NBA policy must be a direct policy"
+    cfg = replace(config_for(ds), **policy.env_overrides)
+    scene = ds.scenes[0]
+    short = replace(scene, positions=scene.positions[:125], present=scene.present[:125])
+    world = make_world([short], ds.kind, cfg)
+    rec = record(world, policy)
+    export_onnx(POLICIES / "nba.pt", tmp_path / "nba.onnx")  # refuses to write a file that disagrees with torch
+    placer = LabelPlacer(tmp_path / "nba.onnx")
+    assert placer.config.observation == cfg.observation
+    assert replay(placer, world, rec) <= 1e-3
