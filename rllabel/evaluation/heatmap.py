@@ -16,7 +16,7 @@ import torch
 from rllabel.envs.rollout import rollout
 from rllabel.errors import RLLabelError
 from rllabel.evaluation.rollout import make_world
-from rllabel.models.policy import CriticNet, LearnedPolicy, actor_from_state, load_checkpoint
+from rllabel.models.policy import CriticNet, LearnedPolicy, actor_from_state, load_checkpoint, trained_with_overlap
 
 
 def value_heatmap(checkpoint: str, dataset, env_cfg, scene: int, label: int, step: int, grid: int = 30,
@@ -29,6 +29,8 @@ def value_heatmap(checkpoint: str, dataset, env_cfg, scene: int, label: int, ste
     if residual:  # the residual variant's observation carries the force proposal; its actions correct it
         env_cfg = replace(env_cfg, residual_force=residual,
                           residual_dead_band=float(state.get("residual_dead_band", 0.0)))
+    if trained_with_overlap(state):  # the observation it was trained on (the overlap feature's 14th value)
+        env_cfg = replace(env_cfg, observation=replace(env_cfg.observation, overlap=True))
     if state.get("critic_lookahead"):
         raise RLLabelError(f"{checkpoint} has rllabel's retired asymmetric critic (it read the recorded future); "
                            "its value heatmap cannot be computed")

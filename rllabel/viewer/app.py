@@ -374,6 +374,9 @@ class LabelViewer:
         except RLLabelError as err:
             self.hm_status.content = f"**Cannot compute the heatmap:** {err}"
             return
+        except Exception as err:  # noqa: BLE001 - a bug must show in the panel, not kill the thread silently
+            self.hm_status.content = f"**Cannot compute the heatmap** (internal error, please report): {err!r}"[:400]
+            raise
         finally:
             self.hm_button.disabled = False
         self.draw_heatmap(hm, method, slot, frame)

@@ -90,6 +90,10 @@ def test_overlap_feature_run_keeps_its_observation_for_scoring(tmp_path):
     assert policy.env_overrides["observation"].overlap
     result = evaluate(ds, "test", [("rl", "rl", str(tmp_path / "o" / "best.pt"))], log=lambda *a: None)
     assert np.isfinite(result["methods"]["rl"]["OCC"])
+    from rllabel.evaluation.heatmap import value_heatmap  # the viewer's heatmap rebuilds that observation too
+
+    hm = value_heatmap(str(tmp_path / "o" / "best.pt"), ds, config_for(ds), scene=0, label=1, step=3, grid=4)
+    assert np.isfinite(hm["values"]).all() and hm["values"].std() > 0
 
 
 def test_resume_without_a_checkpoint_is_a_clear_error(tmp_path):
