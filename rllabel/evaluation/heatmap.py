@@ -16,7 +16,7 @@ import torch
 from rllabel.envs.rollout import rollout
 from rllabel.errors import RLLabelError
 from rllabel.evaluation.rollout import make_world
-from rllabel.models.policy import CriticNet, LearnedPolicy, actor_from_state, load_checkpoint, trained_with_overlap
+from rllabel.models.policy import CriticNet, ModelConfig, load_checkpoint, load_policy
 
 
 def value_heatmap(checkpoint: str, dataset, env_cfg, scene: int, label: int, step: int, grid: int = 30,
@@ -24,16 +24,14 @@ def value_heatmap(checkpoint: str, dataset, env_cfg, scene: int, label: int, ste
     state = load_checkpoint(checkpoint)
     if "critic" not in state:
         raise RLLabelError(f"{checkpoint} holds no critic (only checkpoints written by rllabel train have one)")
-    actor, dims, cfg = actor_from_state(state, checkpoint)
-    residual = state.get("residual_force") or None
-    if residual:  # the residual variant's observation carries the force proposal; its actions correct it
-        env_cfg = replace(env_cfg, residual_force=residual,
-                          residual_dead_band=float(state.get("residual_dead_band", 0.0)))
-    if trained_with_overlap(state):  # the observation it was trained on (the overlap feature's 14th value)
-        env_cfg = replace(env_cfg, observation=replace(env_cfg.observation, overlap=True))
     if state.get("critic_lookahead"):
         raise RLLabelError(f"{checkpoint} has rllabel's retired asymmetric critic (it read the recorded future); "
                            "its value heatmap cannot be computed")
+    # The actor and the task settings it was trained with (residual force proposal, overlap feature), as the
+    # evaluation harness loads them.
+    policy = load_policy(checkpoint, env_cfg)
+    env_cfg = replace(env_cfg, **policy.env_overrides)
+    dims, cfg = tuple(state["dims"]), ModelConfig.from_dict(state["model"])
     critic = CriticNet(dims[0], dims[1], cfg)
     try:
         critic.load_state_dict({k.removeprefix("module."): v for k, v in state["critic"].items()})
@@ -48,7 +46,6 @@ def value_heatmap(checkpoint: str, dataset, env_cfg, scene: int, label: int, ste
         raise RLLabelError(f"label {label} does not exist (slots 0-{world.num_slots - 1})")
     if not 0 <= step < int(world.bank.num_decisions[0]):
         raise RLLabelError(f"step {step} is outside the scene's {int(world.bank.num_decisions[0])} decisions")
-    policy = LearnedPolicy(actor, residual_force=residual, residual_dead_band=env_cfg.residual_dead_band)
     rollout(world, policy, scene_ids=np.zeros(n, int), max_steps=step)  # the policy plays up to the chosen decision
     if not world.obs.agent_mask[0, label]:
         raise RLLabelError(f"label {label} is not present (or not controlled) at step {step} of scene {scene}")
