@@ -429,9 +429,10 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--occlusion-weight", type=float, default=None, metavar="W",
                     help="rllabel's reward variant: the occlusion penalty times W in training (1 = the paper's "
                          "reward; validation is always scored with the paper's)")
-    tr.add_argument("--extra-train", choices=["nba-quarter"], default=None,
+    tr.add_argument("--extra-train", choices=["nba-quarter", "stu-uni"], default=None,
                     help="rllabel's extra train scenes: nba-quarter adds the 15 s windows of the NBA quarter "
-                         "that none of the paper's scenes uses (validation and test unchanged)")
+                         "that none of the paper's scenes uses, stu-uni the windows of uni_examples outside STU "
+                         "scene 25 (validation and test unchanged)")
     tr.add_argument("--overlap-feature", action="store_true",
                     help="rllabel's observation option: each neighbour also carries the signed share of the "
                          "label's panel it overlaps on screen (the authors' observation has no such value)")

@@ -1,5 +1,6 @@
-"""More training scenes from the same recordings: the mirror image, the recording played backwards, and the
-rest of the NBA quarter the paper's scenes were cut from.
+"""More training scenes from the same recordings: the mirror image, the recording played backwards, the
+rest of the NBA quarter the paper's scenes were cut from, and the rest of the UCY recording STU scene 25 was
+cut from.
 
 Why: a data set has only 16 train scenes, and the learned policies peak early and then
 drift, which looks like overfitting. Both transformations keep what a label sees physically plausible.
@@ -21,7 +22,7 @@ from rllabel.data.trajectories import Trajectories, map_frame_meta
 from rllabel.errors import DataError, RLLabelError
 
 AUGMENTATIONS = ("mirror", "reverse")
-EXTRA_TRAIN = ("nba-quarter",)
+EXTRA_TRAIN = ("nba-quarter", "stu-uni")
 """Sources of extra train scenes (``TrainConfig.extra_train``)."""
 
 
@@ -107,16 +108,35 @@ def nba_quarter_scenes(folder=None) -> list[Trajectories]:
     return out
 
 
+def stu_uni_scenes() -> list[Trajectories]:
+    """The 15 s windows of ``uni_examples`` that share no frame with STU scene 25
+    (``scenes.stu_extra_recording_windows``): the only train scenes from scene 25's closer, faster camera."""
+    from rllabel.data import scenes
+    from rllabel.data.paths import data_root
+    from rllabel.data.registry import STU_FOLDER
+
+    root = data_root()
+    folder = None if root is None else root.joinpath(*STU_FOLDER)
+    if folder is None or not (folder / f"{scenes.STU_EXTRA_RECORDING}.vsp").is_file():
+        raise DataError(f"--extra-train stu-uni needs {'/'.join(STU_FOLDER)}/{scenes.STU_EXTRA_RECORDING}.vsp in the "
+                        "data folder (see 'rllabel data download')")
+    return scenes.stu_extra_recording_windows(folder)
+
+
+_EXTRA_SOURCES = {"nba-quarter": ("nba", nba_quarter_scenes), "stu-uni": ("stu", stu_uni_scenes)}
+
+
 def add_extra_train(dataset: Dataset, source: str) -> Dataset:
     """``dataset`` with ``source``'s scenes appended to the scenes and the train split ('' = unchanged)."""
     if not source:
         return dataset
     if source not in EXTRA_TRAIN:
         raise RLLabelError(f"unknown extra train scenes {source!r}; expected one of {', '.join(EXTRA_TRAIN)}")
-    if dataset.name != "nba" or dataset.synthetic:
-        raise RLLabelError(f"--extra-train {source} adds NBA court scenes; it needs the nba data set, "
+    needs, make = _EXTRA_SOURCES[source]
+    if dataset.name != needs or dataset.synthetic:
+        raise RLLabelError(f"--extra-train {source} adds {needs.upper()} scenes; it needs the {needs} data set, "
                            f"not {dataset.name}")
-    extra = nba_quarter_scenes()
+    extra = make()
     first = len(dataset.scenes)
     train = list(dataset.splits["train"]) + list(range(first, first + len(extra)))
     return replace(dataset, scenes=list(dataset.scenes) + extra, splits={**dataset.splits, "train": train})

@@ -228,16 +228,50 @@ def stu_scenes(vsp_folder: str | Path, *, min_seconds: float = STU_MIN_TRACK_SEC
         rec = load_vsp(folder / f"{name}.vsp", scale=scale)
         rec = select_objects(rec, track_filter(rec, **filt))
         scenes.extend(_stu_scene(rec, name, s) for s in range(0, rec.num_frames - SCENE_FRAMES + 1, SCENE_FRAMES))
-    rec = load_vsp(folder / f"{STU_EXTRA_RECORDING}.vsp", scale=scale)
-    rec = select_objects(rec, track_filter(rec, min_seconds=STU_EXTRA_MIN_SECONDS, max_seconds=STU_EXTRA_MAX_SECONDS,
-                                           min_speed=min_speed))
-    counts = rec.present.sum(axis=1)
-    starts = range(0, rec.num_frames - SCENE_FRAMES + 1, STU_EXTRA_SEARCH_STEP)
-    best = max(starts, key=lambda s: (int(counts[s : s + SCENE_FRAMES].max()), -s))
-    scenes.append(_stu_scene(rec, STU_EXTRA_RECORDING, best))
+    rec = _extra_recording(folder, scale, min_speed)
+    scenes.append(_stu_scene(rec, STU_EXTRA_RECORDING, busiest_window_start(rec)))
     if len(scenes) != STU_NUM_SCENES:  # pragma: no cover - fixed by the public files
         raise DataError(f"{folder}: expected {STU_NUM_SCENES} STU scenes, made {len(scenes)}")
     return [replace(sc, meta={**sc.meta, "scene": k}) for k, sc in enumerate(scenes)]
+
+
+def _extra_recording(folder: Path, scale: tuple[float, float], min_speed: float = STU_MIN_TRACK_SPEED) -> Trajectories:
+    """:data:`STU_EXTRA_RECORDING` at ``scale``, with its own track filter (the mean-speed test only)."""
+    from rllabel.data.ucy import load_vsp
+
+    rec = load_vsp(folder / f"{STU_EXTRA_RECORDING}.vsp", scale=scale)
+    return select_objects(rec, track_filter(rec, min_seconds=STU_EXTRA_MIN_SECONDS, max_seconds=STU_EXTRA_MAX_SECONDS,
+                                            min_speed=min_speed))
+
+
+def busiest_window_start(rec: Trajectories) -> int:
+    """First frame of the window with the most objects present at once (scene 25's rule; earliest on ties)."""
+    counts = rec.present.sum(axis=1)
+    starts = range(0, rec.num_frames - SCENE_FRAMES + 1, STU_EXTRA_SEARCH_STEP)
+    return max(starts, key=lambda s: (int(counts[s : s + SCENE_FRAMES].max()), -s))
+
+
+def stu_extra_recording_windows(vsp_folder: str | Path) -> list[Trajectories]:
+    """The back-to-back 15 s windows of :data:`STU_EXTRA_RECORDING` that share no frame with STU scene 25.
+
+    Why: scene 25 (a test scene) is the only STU scene from this closer camera, where pedestrians cross the view
+    about twice as fast; the students' train scenes never show that. The rest of the recording is unused by any
+    split. Windows are tiled from frame 0 up to scene 25's first frame and from its last frame + 1 on, with the
+    same track filter and scale as scene 25.
+    """
+    from rllabel.data.ucy import RL_LABEL_PIXEL_SCALE
+
+    rec = _extra_recording(Path(vsp_folder), RL_LABEL_PIXEL_SCALE)
+    test_start = busiest_window_start(rec)
+    starts = [*range(0, test_start - SCENE_FRAMES + 1, SCENE_FRAMES),
+              *range(test_start + SCENE_FRAMES, rec.num_frames - SCENE_FRAMES + 1, SCENE_FRAMES)]
+    out = []
+    for s in starts:
+        if rec.present[s : s + SCENE_FRAMES].any():
+            window = _stu_scene(rec, STU_EXTRA_RECORDING, s)
+            window = select_objects(window, window.present.any(0))
+            out.append(replace(window, meta={**window.meta, "extra_train": "stu-uni"}))
+    return out
 
 
 def _stu_scene(rec: Trajectories, name: str, start: int) -> Trajectories:

@@ -95,7 +95,8 @@ class TrainConfig:
     add the mirror images and the time-reversed copies of the train scenes (``rllabel.data.augment``)."""
     extra_train: str = ""
     """rllabel's extra train scenes ('' = the paper's train split): 'nba-quarter' adds the windows of the NBA
-    quarter that no paper scene uses (``rllabel.data.augment.nba_quarter_scenes``); augmented like the rest."""
+    quarter that no paper scene uses (``rllabel.data.augment.nba_quarter_scenes``), 'stu-uni' the windows of
+    uni_examples outside STU scene 25 (``stu_uni_scenes``); augmented like the rest."""
     teacher_passes: int = 0
     """rllabel's distillation (residual only; 0 = off): DAgger passes of the look-ahead teacher
     (``rllabel.experiments.lookahead``) before PPO; the actor is regressed on the teacher's corrections."""

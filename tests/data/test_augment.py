@@ -116,5 +116,31 @@ def test_the_rest_of_the_nba_quarter_adds_train_scenes_that_share_no_frame_with_
     assert len(training_scenes(ds, "nba-quarter", ("mirror",)).splits["train"]) == 2 * (16 + 12)
     with pytest.raises(RLLabelError, match="nba data set"):
         add_extra_train(load_dataset("stu"), "nba-quarter")
+    with pytest.raises(RLLabelError, match="stu data set"):
+        add_extra_train(ds, "stu-uni")
     with pytest.raises(RLLabelError, match="unknown extra train scenes"):
         add_extra_train(ds, "nba-season")
+
+
+def test_the_rest_of_uni_examples_adds_stu_train_scenes_that_share_no_frame_with_test_scene_25():
+    """--extra-train stu-uni: back-to-back 15 s windows of scene 25's recording outside scene 25, train only."""
+    from rllabel.data.augment import add_extra_train
+    from tests.conftest import require_real_data
+
+    require_real_data("ucy/original_vsp")
+    ds = load_dataset("stu")
+    more = add_extra_train(ds, "stu-uni")
+    extra = [more.scenes[i] for i in more.splits["train"][len(ds.splits["train"]):]]
+    assert len(extra) == 18  # 7,414 frames: 11 windows before scene 25 (frames 4325-4700), 7 after
+    test_start = ds.scenes[25].meta["start_frame"]
+    assert test_start == 4325
+    for scene in extra:
+        start = scene.meta["start_frame"]
+        assert scene.meta["recording"] == "uni_examples" and scene.positions.shape[0] == 376
+        assert start + 376 <= test_start or test_start + 376 <= start
+        assert scene.present.any(0).all() and np.isfinite(scene.positions[scene.present]).all()
+    starts = [s.meta["start_frame"] for s in extra]
+    assert starts == sorted(starts) and all(b - a >= 376 for a, b in zip(starts, starts[1:]))
+    for split in ("val", "test"):
+        assert more.splits[split] == ds.splits[split]
+    assert more.scenes[:26] == ds.scenes
