@@ -1,10 +1,12 @@
-"""The shipped policies load safely, and the NBA one beats both yardsticks on the real NBA test scenes.
+"""The shipped policies load safely, are direct policies that export and run in the AR runtime, and hold
+their measured place against the yardsticks on the real test scenes.
 
-``policies/nba.pt`` is a direct policy trained by ``rllabel train`` (no force baseline inside it). On the six
-NBA test scenes, scored by the same harness as the README's Table 2, it must have fewer occlusions and
-fewer leader crossings than both the tuned force baseline and the authors' trained policy, and less extra
-distance than the authors' policy; and it must export to ONNX and run in the AR runtime as it runs in the
-environment.
+Both ``policies/nba.pt`` and ``policies/stu.pt`` are direct policies trained by ``rllabel train`` (no force
+baseline inside them). On the six NBA test scenes, scored by the same harness as the README's Table 2, the
+NBA one must have fewer occlusions and fewer leader crossings than both the tuned force baseline and the
+authors' trained policy, and less extra distance than the authors' policy. The STU one does not yet beat
+both everywhere (README, "Where it stands"); its test pins what it does beat: the tuned force's occlusions
+and the authors' crossings. Each must export to ONNX and run in the AR runtime as it runs in the environment.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from rllabel.evaluation.harness import evaluate, parse_methods
 from tests.conftest import require_real_data
 
 POLICIES = Path(__file__).resolve().parents[2] / "policies"
+DATA_FOLDER = {"nba": "nba", "stu": "ucy"}  # the data folder each shipped policy's scenes are read from
 
 
 @pytest.mark.parametrize("name", ["nba", "stu"])
@@ -48,25 +51,37 @@ def test_shipped_nba_policy_beats_force_and_the_authors_policy_on_the_test_scene
     assert rl["DIST_m"] < authors["DIST_m"], f"rl DIST {rl['DIST_m']:.2f} m vs authors {authors['DIST_m']:.2f} m"
 
 
-def test_shipped_nba_policy_exports_and_runs_in_the_runtime(tmp_path):
-    """``rllabel export`` of the shipped file, then ``LabelPlacer`` replays 5 s of NBA test scene 0 within 1 mm
+def test_shipped_stu_policy_beats_the_force_occlusions_and_the_authors_crossings_on_the_test_scenes():
+    require_real_data(DATA_FOLDER["stu"])
+    require_real_data("authors_models")
+    ds = load_dataset("stu")
+    methods = parse_methods(f"force,authors,rl={POLICIES / 'stu.pt'}")
+    scores = evaluate(ds, "test", methods, log=lambda *a, **k: None)["methods"]
+    rl, force, authors = scores["rl"], scores["force"], scores["authors"]
+    assert rl["OCC"] < force["OCC"], f"rl OCC {rl['OCC']:.4f} vs force {force['OCC']:.4f}"
+    assert rl["INT"] < authors["INT"], f"rl INT {rl['INT']:.4f} vs authors {authors['INT']:.4f}"
+
+
+@pytest.mark.parametrize("name", ["nba", "stu"])
+def test_shipped_policy_exports_and_runs_in_the_runtime(tmp_path, name):
+    """``rllabel export`` of the shipped file, then ``LabelPlacer`` replays 5 s of scene 0 within 1 mm
     of the environment (the observation it was trained with, overlap feature included, travels in the file)."""
-    require_real_data("nba")
+    require_real_data(DATA_FOLDER[name])
     from rllabel.evaluation.rollout import make_world, record
     from rllabel.export import export_onnx
     from rllabel.models.policy import load_policy
     from rllabel.runtime import LabelPlacer
     from tests.runtime.runtime_helpers import replay
 
-    ds = load_dataset("nba")
-    policy = load_policy(POLICIES / "nba.pt", config_for(ds))
-    assert "residual_force" not in policy.env_overrides, "the shipped NBA policy must be a direct policy"
+    ds = load_dataset(name)
+    policy = load_policy(POLICIES / f"{name}.pt", config_for(ds))
+    assert "residual_force" not in policy.env_overrides, f"the shipped {name} policy must be a direct policy"
     cfg = replace(config_for(ds), **policy.env_overrides)
     scene = ds.scenes[0]
     short = replace(scene, positions=scene.positions[:125], present=scene.present[:125])
     world = make_world([short], ds.kind, cfg)
     rec = record(world, policy)
-    export_onnx(POLICIES / "nba.pt", tmp_path / "nba.onnx")  # refuses to write a file that disagrees with torch
-    placer = LabelPlacer(tmp_path / "nba.onnx")
+    export_onnx(POLICIES / f"{name}.pt", tmp_path / f"{name}.onnx")  # refuses a file that disagrees with torch
+    placer = LabelPlacer(tmp_path / f"{name}.onnx")
     assert placer.config.observation == cfg.observation
     assert replay(placer, world, rec) <= 1e-3
