@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 from itertools import combinations
+from pathlib import Path
 
 import numpy as np
 
@@ -84,12 +85,10 @@ def nba_quarter_scenes(folder=None) -> list[Trajectories]:
     in them (ten); they are in the paper scenes' frame (the two files agree exactly on the shared rows).
     """
     from rllabel.data import nba, scenes
-    from rllabel.data.paths import data_root
     from rllabel.data.trajectories import check_motion
 
     if folder is None:
-        root = data_root()
-        folder = None if root is None else root / "nba" / "cle_at_gsw_2015-12-25_q1"
+        folder = _in_data_folder("nba", "cle_at_gsw_2015-12-25_q1")
     if folder is None or not folder.is_dir():
         raise DataError("--extra-train nba-quarter needs the SportVU quarter nba/cle_at_gsw_2015-12-25_q1/ "
                         "(pos_data_*.csv) in the data folder (see 'rllabel data download')")
@@ -112,15 +111,21 @@ def stu_uni_scenes() -> list[Trajectories]:
     """The 15 s windows of ``uni_examples`` that share no frame with STU scene 25
     (``scenes.stu_extra_recording_windows``): the only train scenes from scene 25's closer, faster camera."""
     from rllabel.data import scenes
-    from rllabel.data.paths import data_root
     from rllabel.data.registry import STU_FOLDER
 
-    root = data_root()
-    folder = None if root is None else root.joinpath(*STU_FOLDER)
+    folder = _in_data_folder(*STU_FOLDER)
     if folder is None or not (folder / f"{scenes.STU_EXTRA_RECORDING}.vsp").is_file():
         raise DataError(f"--extra-train stu-uni needs {'/'.join(STU_FOLDER)}/{scenes.STU_EXTRA_RECORDING}.vsp in the "
                         "data folder (see 'rllabel data download')")
     return scenes.stu_extra_recording_windows(folder)
+
+
+def _in_data_folder(*parts: str) -> Path | None:
+    """``parts`` under the public data folder (``paths.data_root``), or None where there is no data folder."""
+    from rllabel.data.paths import data_root
+
+    root = data_root()
+    return None if root is None else root.joinpath(*parts)
 
 
 _EXTRA_SOURCES = {"nba-quarter": ("nba", nba_quarter_scenes), "stu-uni": ("stu", stu_uni_scenes)}
