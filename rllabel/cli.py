@@ -137,6 +137,10 @@ def _augment_arg(value: str | None) -> tuple[str, ...] | None:
     return tuple(x.strip() for x in value.split(",") if x.strip())
 
 
+RESUME_OVERRIDES = ("total_steps", "offset_path_penalty", "offset_path_penalty_from")
+"""What ``--resume`` takes from the command line; everything else comes from the run's ``config.json``."""
+
+
 def cmd_train(args) -> None:
     from dataclasses import replace
 
@@ -177,7 +181,8 @@ def cmd_train(args) -> None:
         "curriculum": ((0.0, 10 ** 6),) if args.no_curriculum else ((0.0, args.controlled),) if args.controlled
         else None, "workers": args.workers,
         "threads": args.threads, "init_from": args.init_from, "initial_offset": args.initial_offset,
-        "offset_path_penalty": args.offset_path_penalty, "occlusion_weight": args.occlusion_weight,
+        "offset_path_penalty": args.offset_path_penalty, "offset_path_penalty_from": args.path_penalty_from,
+        "occlusion_weight": args.occlusion_weight,
         "overlap_feature": True if args.overlap_feature else None,
         "teacher_passes": args.teacher_passes, "teacher_prediction": args.teacher,
         "teacher_horizon": args.teacher_horizon, "teacher_updates": args.teacher_updates,
@@ -202,7 +207,7 @@ def cmd_train(args) -> None:
             from rllabel.training.config import config_from_dict
 
             cfg = replace(config_from_dict(json.loads(saved.read_text())["train"]),
-                          **{k: v for k, v in overrides.items() if k == "total_steps"})
+                          **{k: v for k, v in overrides.items() if k in RESUME_OVERRIDES})
     summary = train(ds, cfg, out, resume=bool(args.resume), progress=not args.no_progress,
                     log=lambda s: print(s, file=sys.stderr))
     print(f"trained {summary['steps']:,} steps in {summary['wall_s'] / 60:.1f} min "
@@ -426,6 +431,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--offset-path-penalty", type=float, default=None, metavar="W",
                     help="rllabel's reward variant: penalty per metre a label moves relative to its object "
                          "(prices DIST; 0 = the paper's reward)")
+    tr.add_argument("--path-penalty-from", type=int, default=None, metavar="STEP",
+                    help="apply --offset-path-penalty from this agent-decision on (0 = the whole run); a resumed "
+                         "run may add the pricing from its checkpoint's step on")
     tr.add_argument("--occlusion-weight", type=float, default=None, metavar="W",
                     help="rllabel's reward variant: the occlusion penalty times W in training (1 = the paper's "
                          "reward; validation is always scored with the paper's)")

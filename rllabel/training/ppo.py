@@ -176,6 +176,9 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                          residual_dead_band=cfg.residual_dead_band if residual else 0.0)
     if cfg.offset_path_penalty:
         env_cfg = replace(env_cfg, reward=replace(env_cfg.reward, offset_path_penalty=cfg.offset_path_penalty))
+        if cfg.offset_path_penalty_from and cfg.workers > 1:
+            raise RLLabelError("collection in several processes cannot switch the DIST pricing on late; "
+                               "drop --workers or --path-penalty-from")
     if cfg.overlap_feature:
         env_cfg = replace(env_cfg, observation=replace(env_cfg.observation, overlap=True))
     if cfg.occlusion_weight != 1.0:
@@ -185,6 +188,11 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                                                   occlusion_penalty=env_cfg.reward.occlusion_penalty * cfg.occlusion_weight))
     # Only the training environment has exploring starts; validation and scoring start above the objects.
     train_env_cfg = replace(env_cfg, initial_offset=cfg.initial_offset)
+    unpriced_train_cfg = replace(train_env_cfg, reward=replace(train_env_cfg.reward, offset_path_penalty=0.0))
+
+    def price_from(step: int) -> None:
+        """Switch the training scenes' DIST pricing on once ``step`` reaches ``cfg.offset_path_penalty_from``."""
+        env.world.config = train_env_cfg if step >= cfg.offset_path_penalty_from else unpriced_train_cfg
     val_ids = split_indices(dataset, "val")
     env = make_env(dataset, "train", num_envs=cfg.num_envs, seed=cfg.seed, config=train_env_cfg,
                    action_clip=cfg.model.action_clip)
@@ -225,6 +233,11 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
         if saved.get("extra_train", "") != cfg.extra_train:
             raise RLLabelError(f"{ckpt_path} was trained with extra train scenes {saved.get('extra_train', '')!r}, "
                                f"not {cfg.extra_train!r}; resume with the run's own settings or start a new --out")
+        pricing = (float(saved.get("offset_path_penalty", 0.0)), int(saved.get("offset_path_penalty_from", 0)))
+        if pricing != (cfg.offset_path_penalty, cfg.offset_path_penalty_from) and \
+                cfg.offset_path_penalty_from < saved["step"]:
+            raise RLLabelError(f"{ckpt_path} was trained with DIST pricing {pricing[0]} from step {pricing[1]:,}; "
+                               f"a resumed run can change the pricing only from its step on: add --path-penalty-from {saved['step']}")
         if tuple(saved.get("augment", ())) != tuple(cfg.augment):
             raise RLLabelError(f"{ckpt_path} was trained with augmentation {list(saved.get('augment', ()))}, "
                                f"not {list(cfg.augment)}; resume with the run's own settings or start a new --out")
@@ -247,6 +260,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
             "wall_s": state["wall_s"], "torch_rng": torch.get_rng_state(),
             "np_rng": json.dumps(env.world.rng.bit_generator.state),
             "augment": list(cfg.augment), "extra_train": cfg.extra_train,
+            "offset_path_penalty": cfg.offset_path_penalty, "offset_path_penalty_from": cfg.offset_path_penalty_from,
             "warm_start_done": state["warm_start_done"],
         }, ckpt_path)
 
@@ -287,6 +301,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
         state["distill"] = PRE_PPO_HOOKS["distill"](dataset, actor, critic, env_cfg, cfg, dims, out, state, log)
         save_state()
     env.world.num_controlled = controlled_at(cfg, state["step"] / max(cfg.total_steps, 1))
+    price_from(state["step"])
     collector = make_collector(dataset, env, actor, train_env_cfg, cfg)
     profiling = profile_env and cfg.workers <= 1
     if profiling:
@@ -388,6 +403,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
             state["iteration"] += 1
             state["wall_s"] = time.perf_counter() - t_start
             env.world.num_controlled = controlled_at(cfg, state["step"] / cfg.total_steps)
+            price_from(state["step"])
             steps_per_decision = env.config.physics_steps_per_decision
             agent_steps = max(rollout["agent_steps"], 1.0)
             row = {
