@@ -4,9 +4,10 @@ their measured place against the yardsticks on the real test scenes.
 Both ``policies/nba.pt`` and ``policies/stu.pt`` are direct policies trained by ``rllabel train`` (no force
 baseline inside them). On the six NBA test scenes, scored by the same harness as the README's Table 2, the
 NBA one must have fewer occlusions and fewer leader crossings than both the tuned force baseline and the
-authors' trained policy, and less extra distance than the authors' policy. The STU one does not yet beat
-both everywhere (README, "Where it stands"); its test pins what it does beat: the tuned force's occlusions
-and the authors' crossings. Each must export to ONNX and run in the AR runtime as it runs in the environment.
+authors' trained policy, and less extra distance than the authors' policy. The STU one must have fewer
+occlusions and fewer crossings than both; it does not yet have less extra distance than the authors' policy
+(README, "Where it stands"), so that is not pinned. Each must export to ONNX and run in the AR runtime as it
+runs in the environment.
 """
 
 from __future__ import annotations
@@ -24,6 +25,12 @@ from tests.conftest import require_real_data
 
 POLICIES = Path(__file__).resolve().parents[2] / "policies"
 DATA_FOLDER = {"nba": "nba", "stu": "ucy"}  # the data folder each shipped policy's scenes are read from
+
+
+def _fewer_occlusions_and_crossings(rl: dict, **yardsticks: dict) -> None:
+    for name, other in yardsticks.items():
+        assert rl["OCC"] < other["OCC"] and rl["INT"] < other["INT"], (
+            f"rl OCC/INT {rl['OCC']:.4f}/{rl['INT']:.4f} vs {name} {other['OCC']:.4f}/{other['INT']:.4f}")
 
 
 @pytest.mark.parametrize("name", ["nba", "stu"])
@@ -45,21 +52,18 @@ def test_shipped_nba_policy_beats_force_and_the_authors_policy_on_the_test_scene
     rl, force, authors = scores["rl"], scores["force"], scores["authors"]
     assert rl["OCC"] < 0.5 * scores["no"]["OCC"]
     assert rl["INT"] < 0.5 * scores["force-published"]["INT"]
-    for other, name in ((force, "force"), (authors, "authors")):
-        assert rl["OCC"] < other["OCC"] and rl["INT"] < other["INT"], (
-            f"rl OCC/INT {rl['OCC']:.4f}/{rl['INT']:.4f} vs {name} {other['OCC']:.4f}/{other['INT']:.4f}")
+    _fewer_occlusions_and_crossings(rl, force=force, authors=authors)
     assert rl["DIST_m"] < authors["DIST_m"], f"rl DIST {rl['DIST_m']:.2f} m vs authors {authors['DIST_m']:.2f} m"
 
 
-def test_shipped_stu_policy_beats_the_force_occlusions_and_the_authors_crossings_on_the_test_scenes():
+def test_shipped_stu_policy_has_fewer_occlusions_and_crossings_than_force_and_the_authors_policy():
     require_real_data(DATA_FOLDER["stu"])
     require_real_data("authors_models")
     ds = load_dataset("stu")
     methods = parse_methods(f"force,authors,rl={POLICIES / 'stu.pt'}")
     scores = evaluate(ds, "test", methods, log=lambda *a, **k: None)["methods"]
     rl, force, authors = scores["rl"], scores["force"], scores["authors"]
-    assert rl["OCC"] < force["OCC"], f"rl OCC {rl['OCC']:.4f} vs force {force['OCC']:.4f}"
-    assert rl["INT"] < authors["INT"], f"rl INT {rl['INT']:.4f} vs authors {authors['INT']:.4f}"
+    _fewer_occlusions_and_crossings(rl, force=force, authors=authors)
 
 
 @pytest.mark.parametrize("name", ["nba", "stu"])
