@@ -83,7 +83,7 @@ class TrainConfig:
     offset_path_penalty_from: int = 0
     """The agent-decision from which ``offset_path_penalty`` applies (0 = the whole run): pricing switched on
     late, after PPO has learnt to avoid occlusions and crossings without it. A resumed run may add it from its
-    checkpoint's step on (``rllabel train --resume DIR --offset-path-penalty W``)."""
+    checkpoint's step on (``rllabel train --resume DIR --offset-path-penalty W --path-penalty-from STEP``)."""
     occlusion_weight: float = 1.0
     """rllabel's reward variant (1 = the paper's reward): the occlusion penalty is multiplied by this in
     training, which moves PPO's trade-off from crossings towards occlusions (validation and the faithful

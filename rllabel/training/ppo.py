@@ -237,7 +237,8 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
         if pricing != (cfg.offset_path_penalty, cfg.offset_path_penalty_from) and \
                 cfg.offset_path_penalty_from < saved["step"]:
             raise RLLabelError(f"{ckpt_path} was trained with DIST pricing {pricing[0]} from step {pricing[1]:,}; "
-                               f"a resumed run can change the pricing only from its step on: add --path-penalty-from {saved['step']}")
+                               "a resumed run can change the pricing only from its step on: add "
+                               f"--path-penalty-from {saved['step']}")
         if tuple(saved.get("augment", ())) != tuple(cfg.augment):
             raise RLLabelError(f"{ckpt_path} was trained with augmentation {list(saved.get('augment', ()))}, "
                                f"not {list(cfg.augment)}; resume with the run's own settings or start a new --out")
