@@ -188,14 +188,15 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
                                                   occlusion_penalty=env_cfg.reward.occlusion_penalty * cfg.occlusion_weight))
     # Only the training environment has exploring starts; validation and scoring start above the objects.
     train_env_cfg = replace(env_cfg, initial_offset=cfg.initial_offset)
+    val_ids = split_indices(dataset, "val")
+    env = make_env(dataset, "train", num_envs=cfg.num_envs, seed=cfg.seed, config=train_env_cfg,
+                   action_clip=cfg.model.action_clip)
     unpriced_train_cfg = replace(train_env_cfg, reward=replace(train_env_cfg.reward, offset_path_penalty=0.0))
 
     def price_from(step: int) -> None:
         """Switch the training scenes' DIST pricing on once ``step`` reaches ``cfg.offset_path_penalty_from``."""
         env.world.config = train_env_cfg if step >= cfg.offset_path_penalty_from else unpriced_train_cfg
-    val_ids = split_indices(dataset, "val")
-    env = make_env(dataset, "train", num_envs=cfg.num_envs, seed=cfg.seed, config=train_env_cfg,
-                   action_clip=cfg.model.action_clip)
+
     dims = dims_from_env(env)
     if cfg.ratio not in ("joint", "per-component"):
         raise RLLabelError(f"unknown PPO ratio {cfg.ratio!r}; expected 'joint' or 'per-component'")
