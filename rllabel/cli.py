@@ -137,7 +137,8 @@ def _augment_arg(value: str | None) -> tuple[str, ...] | None:
     return tuple(x.strip() for x in value.split(",") if x.strip())
 
 
-RESUME_OVERRIDES = ("total_steps", "offset_path_penalty", "offset_path_penalty_from")
+RESUME_OVERRIDES = ("total_steps", "offset_path_penalty", "label_path_penalty", "crossing_weight",
+                    "offset_path_penalty_from")
 """What ``--resume`` takes from the command line; everything else comes from the run's ``config.json``."""
 
 
@@ -182,6 +183,7 @@ def cmd_train(args) -> None:
         else None, "workers": args.workers,
         "threads": args.threads, "init_from": args.init_from, "initial_offset": args.initial_offset,
         "offset_path_penalty": args.offset_path_penalty, "offset_path_penalty_from": args.path_penalty_from,
+        "label_path_penalty": args.label_path_penalty, "crossing_weight": args.crossing_weight,
         "occlusion_weight": args.occlusion_weight,
         "overlap_feature": True if args.overlap_feature else None,
         "teacher_passes": args.teacher_passes, "teacher_prediction": args.teacher,
@@ -431,9 +433,16 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--offset-path-penalty", type=float, default=None, metavar="W",
                     help="rllabel's reward variant: penalty per metre a label moves relative to its object "
                          "(prices DIST; 0 = the paper's reward)")
+    tr.add_argument("--label-path-penalty", type=float, default=None, metavar="W",
+                    help="rllabel's reward variant: penalty per metre a label's path exceeds its object's (the "
+                         "DIST metric itself; 0 = the paper's reward)")
+    tr.add_argument("--crossing-weight", type=float, default=None, metavar="W",
+                    help="rllabel's reward variant: the crossing penalty times W in training (1 = the paper's "
+                         "reward; validation is always scored with the paper's)")
     tr.add_argument("--path-penalty-from", type=int, default=None, metavar="STEP",
-                    help="apply --offset-path-penalty from this agent-decision on (0 = the whole run); a resumed "
-                         "run may add the pricing from its checkpoint's step on")
+                    help="apply --offset-path-penalty, --label-path-penalty and --crossing-weight from this "
+                         "agent-decision on (0 = the whole run); a resumed run may add them from its "
+                         "checkpoint's step on")
     tr.add_argument("--occlusion-weight", type=float, default=None, metavar="W",
                     help="rllabel's reward variant: the occlusion penalty times W in training (1 = the paper's "
                          "reward; validation is always scored with the paper's)")

@@ -43,6 +43,11 @@ class RewardConfig:
     """rllabel's variant (not the paper's; 0 = faithful): penalty per metre the label moves relative to its
     object, added to the movement term. The offset's path bounds the DIST metric's extra path from above
     (triangle inequality), so this prices DIST in the reward, which the faithful +-0.001 flag barely does."""
+    label_path_penalty: float = 0.0
+    """rllabel's variant (not the paper's; 0 = faithful): penalty per metre the label's world path exceeds its
+    object's path, physics step by physics step: the DIST metric itself, so a sideways move while the object
+    walks costs almost nothing and a move against its walk earns back what it saves, where
+    ``offset_path_penalty`` charges every metre of relative motion alike."""
 
 
 @dataclass(frozen=True)

@@ -216,7 +216,9 @@ class LabelWorld:
         delta_v = np.where(moved, a * cfg.move_unit, 0.0)
         force = np.zeros((self.num_envs, nsub, self.num_slots, 2))
         force[:, 0] = self.physics.impulse_force(delta_v)
-        offsets_before = self.physics.offsets.copy() if cfg.reward.offset_path_penalty else None
+        priced = cfg.reward.offset_path_penalty or cfg.reward.label_path_penalty
+        offsets_before = self.physics.offsets.copy() if priced else None
+        start = self._at(b_all, self.k) if cfg.reward.label_path_penalty else None
         ks = self.k[:, None] + np.arange(1, nsub + 1)[None]
         pos, vel, pres, occ = self._at(b_all, ks)
         mocap = self.bank.mocap[self.scene_of[:, None], ks]
@@ -247,6 +249,14 @@ class LabelWorld:
             path = np.concatenate([offsets_before[:, None], q], 1)
             steps = np.linalg.norm(np.diff(path, axis=1), axis=-1) * pres
             r_move = r_move - rw.offset_path_penalty * steps.sum(1)
+        if rw.label_path_penalty:  # the DIST metric's extra path, over the same physics-step samples
+            obj = np.concatenate([start[0][:, None], pos], 1)
+            lab = obj + np.concatenate([offsets_before[:, None], q], 1)
+            seen = np.concatenate([start[2][:, None], pres], 1)
+            both = seen[:, 1:] & seen[:, :-1]
+            extra = (np.linalg.norm(np.diff(lab, axis=1), axis=-1) -
+                     np.linalg.norm(np.diff(obj, axis=1), axis=-1))
+            r_move = r_move - rw.label_path_penalty * np.where(both, extra, 0.0).sum(1)
         ctrl = controlled.astype(float)
         result = StepResult(
             reward_occlusion=r_occ.sum(1) * ctrl, reward_crossing=r_int.sum(1) * ctrl, reward_movement=r_move * ctrl,

@@ -80,10 +80,17 @@ class TrainConfig:
     offset_path_penalty: float = 0.0
     """rllabel's DIST-pricing reward term per metre of label motion relative to its object (0 = the paper's
     reward; see RewardConfig.offset_path_penalty)."""
+    label_path_penalty: float = 0.0
+    """rllabel's reward term pricing the DIST metric itself: per metre the label's path exceeds its object's
+    (0 = the paper's reward; see RewardConfig.label_path_penalty)."""
+    crossing_weight: float = 1.0
+    """rllabel's reward variant (1 = the paper's reward): the crossing penalty is multiplied by this in
+    training, so that pricing DIST is not paid for in crossings (validation is scored with the paper's)."""
     offset_path_penalty_from: int = 0
-    """The agent-decision from which ``offset_path_penalty`` applies (0 = the whole run): pricing switched on
-    late, after PPO has learnt to avoid occlusions and crossings without it. A resumed run may add it from its
-    checkpoint's step on (``rllabel train --resume DIR --offset-path-penalty W --path-penalty-from STEP``)."""
+    """The agent-decision from which the late reward variants (``offset_path_penalty``, ``label_path_penalty``,
+    ``crossing_weight``) apply (0 = the whole run): switched on after PPO has learnt to avoid occlusions and
+    crossings without them. A resumed run may add them from its checkpoint's step on (``rllabel train
+    --resume DIR --label-path-penalty W --path-penalty-from STEP``)."""
     occlusion_weight: float = 1.0
     """rllabel's reward variant (1 = the paper's reward): the occlusion penalty is multiplied by this in
     training, which moves PPO's trade-off from crossings towards occlusions (validation and the faithful

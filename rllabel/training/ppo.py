@@ -121,8 +121,9 @@ registers 'distill', the look-ahead teacher's DAgger passes); each is called as
 def faithful_config(env_cfg):
     """The paper's task for scoring: rllabel's reward variants off, the authors' fixed viewpoint."""
     paper = RewardConfig()
-    return replace(env_cfg, reward=replace(env_cfg.reward, offset_path_penalty=0.0,
-                                           occlusion_penalty=paper.occlusion_penalty), yaw_range=(0.0, 0.0),
+    return replace(env_cfg, reward=replace(env_cfg.reward, offset_path_penalty=0.0, label_path_penalty=0.0,
+                                           occlusion_penalty=paper.occlusion_penalty,
+                                           crossing_penalty=paper.crossing_penalty), yaw_range=(0.0, 0.0),
                    pitch_range=(45.0, 45.0), initial_offset=0.0)
 
 
@@ -174,10 +175,16 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
         raise RLLabelError("the look-ahead teacher corrects the force baseline: --teacher-passes needs --residual")
     env_cfg = config_for(dataset, yaw_range=cfg.yaw_range, pitch_range=cfg.pitch_range, residual_force=residual,
                          residual_dead_band=cfg.residual_dead_band if residual else 0.0)
-    if cfg.offset_path_penalty:
-        env_cfg = replace(env_cfg, reward=replace(env_cfg.reward, offset_path_penalty=cfg.offset_path_penalty))
+    if not cfg.crossing_weight > 0:
+        raise RLLabelError(f"the crossing weight must be positive, not {cfg.crossing_weight}")
+    late_terms = (cfg.offset_path_penalty, cfg.label_path_penalty, cfg.crossing_weight)
+    unpriced_reward = env_cfg.reward
+    if late_terms != (0.0, 0.0, 1.0):
+        env_cfg = replace(env_cfg, reward=replace(
+            env_cfg.reward, offset_path_penalty=cfg.offset_path_penalty, label_path_penalty=cfg.label_path_penalty,
+            crossing_penalty=env_cfg.reward.crossing_penalty * cfg.crossing_weight))
         if cfg.offset_path_penalty_from and cfg.workers > 1:
-            raise RLLabelError("collection in several processes cannot switch the DIST pricing on late; "
+            raise RLLabelError("collection in several processes cannot switch reward variants on late; "
                                "drop --workers or --path-penalty-from")
     if cfg.overlap_feature:
         env_cfg = replace(env_cfg, observation=replace(env_cfg.observation, overlap=True))
@@ -191,10 +198,12 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
     val_ids = split_indices(dataset, "val")
     env = make_env(dataset, "train", num_envs=cfg.num_envs, seed=cfg.seed, config=train_env_cfg,
                    action_clip=cfg.model.action_clip)
-    unpriced_train_cfg = replace(train_env_cfg, reward=replace(train_env_cfg.reward, offset_path_penalty=0.0))
+    unpriced_train_cfg = replace(train_env_cfg, reward=replace(
+        train_env_cfg.reward, offset_path_penalty=0.0, label_path_penalty=0.0,
+        crossing_penalty=unpriced_reward.crossing_penalty))
 
     def price_from(step: int) -> None:
-        """Switch the training scenes' DIST pricing on once ``step`` reaches ``cfg.offset_path_penalty_from``."""
+        """Switch the training scenes' late reward variants on once ``step`` reaches ``cfg.offset_path_penalty_from``."""
         env.world.config = train_env_cfg if step >= cfg.offset_path_penalty_from else unpriced_train_cfg
 
     dims = dims_from_env(env)
@@ -234,11 +243,12 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
         if saved.get("extra_train", "") != cfg.extra_train:
             raise RLLabelError(f"{ckpt_path} was trained with extra train scenes {saved.get('extra_train', '')!r}, "
                                f"not {cfg.extra_train!r}; resume with the run's own settings or start a new --out")
-        pricing = (float(saved.get("offset_path_penalty", 0.0)), int(saved.get("offset_path_penalty_from", 0)))
-        if pricing != (cfg.offset_path_penalty, cfg.offset_path_penalty_from) and \
-                cfg.offset_path_penalty_from < saved["step"]:
-            raise RLLabelError(f"{ckpt_path} was trained with DIST pricing {pricing[0]} from step {pricing[1]:,}; "
-                               "a resumed run can change the pricing only from its step on: add "
+        pricing = (float(saved.get("offset_path_penalty", 0.0)), float(saved.get("label_path_penalty", 0.0)),
+                   float(saved.get("crossing_weight", 1.0)), int(saved.get("offset_path_penalty_from", 0)))
+        if pricing != (*late_terms, cfg.offset_path_penalty_from) and cfg.offset_path_penalty_from < saved["step"]:
+            raise RLLabelError(f"{ckpt_path} was trained with offset path penalty {pricing[0]}, label path penalty "
+                               f"{pricing[1]} and crossing weight {pricing[2]} from step {pricing[3]:,}; a resumed "
+                               "run can change these only from its step on: add "
                                f"--path-penalty-from {saved['step']}")
         if tuple(saved.get("augment", ())) != tuple(cfg.augment):
             raise RLLabelError(f"{ckpt_path} was trained with augmentation {list(saved.get('augment', ()))}, "
@@ -262,7 +272,8 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
             "wall_s": state["wall_s"], "torch_rng": torch.get_rng_state(),
             "np_rng": json.dumps(env.world.rng.bit_generator.state),
             "augment": list(cfg.augment), "extra_train": cfg.extra_train,
-            "offset_path_penalty": cfg.offset_path_penalty, "offset_path_penalty_from": cfg.offset_path_penalty_from,
+            "offset_path_penalty": cfg.offset_path_penalty, "label_path_penalty": cfg.label_path_penalty,
+            "crossing_weight": cfg.crossing_weight, "offset_path_penalty_from": cfg.offset_path_penalty_from,
             "warm_start_done": state["warm_start_done"],
         }, ckpt_path)
 

@@ -103,6 +103,33 @@ def test_reward_terms_follow_config_values():
     torch.testing.assert_close(out["reward_terms", "movement"], torch.full((1, 2, 1), -2 * 0.001))
 
 
+def test_label_path_penalty_prices_the_dist_metric_step_by_step():
+    """With one physics step per decision, the world's view after every step gives every sample the DIST
+    metric sees: the priced run's movement reward falls by W times the labels' extra path (label path minus
+    object path where both samples are present), objects entering and leaving included."""
+    scenes = [line_scene(4, speed=1.5), enter_leave_scene()]
+    base = env_config("nba", physics_steps_per_decision=1)
+    weight = 0.7
+    priced = replace(base, reward=replace(base.reward, label_path_penalty=weight))
+    worlds = make_world(scenes, "court", priced), make_world(scenes, "court", base)
+    for world in worlds:
+        world.reset()
+    rng = np.random.default_rng(0)
+    charged = extra = 0.0
+    for _ in range(80):
+        actions = rng.uniform(-1, 1, (2, worlds[0].num_slots, 2))
+        before = worlds[0].view()
+        with_price, without = (world.step(actions) for world in worlds)
+        after = worlds[0].view()
+        charged += float((without.reward_movement - with_price.reward_movement).sum()) / weight
+        both = before.present & after.present
+        label_step = np.linalg.norm(after.object_pos + after.offsets - before.object_pos - before.offsets, axis=-1)
+        object_step = np.linalg.norm(after.object_pos - before.object_pos, axis=-1)
+        extra += float(np.where(both, label_step - object_step, 0.0).sum())
+    assert extra > 1.0  # the random actions moved the labels
+    assert charged == pytest.approx(extra, rel=1e-9)
+
+
 def test_padded_agents_get_zero_reward_and_never_move():
     scenes = [line_scene(2, seed=0), line_scene(5, seed=1)]
     env = LabelPlacementEnv(scenes, "court", env_config("nba"), num_envs=2, seed=0)

@@ -60,8 +60,9 @@ def test_resume_continues_from_the_saved_step(tmp_path):
 
 
 def test_dist_pricing_switched_on_late_reaches_the_training_reward_from_its_step(tmp_path):
-    """A resumed run may add the DIST pricing from its checkpoint's step on (never before it, so the record
-    stays true); until ``offset_path_penalty_from`` the training reward is the paper's."""
+    """A resumed run may add the late reward variants (either DIST pricing, the crossing weight) from its
+    checkpoint's step on (never before it, so the record stays true); until ``offset_path_penalty_from`` the
+    training reward is the paper's."""
     import shutil
 
     from rllabel.errors import RLLabelError
@@ -69,7 +70,7 @@ def test_dist_pricing_switched_on_late_reaches_the_training_reward_from_its_step
     ds = crowd()
     first = train(ds, _tiny(), tmp_path / "a", progress=False, tensorboard=False)
     at = first["steps"]
-    for name in ("priced", "later"):
+    for name in ("priced", "metric", "later"):
         shutil.copytree(tmp_path / "a", tmp_path / name)
     with pytest.raises(RLLabelError, match=f"--path-penalty-from {at}"):
         train(ds, _tiny(total_steps=at * 2, offset_path_penalty=1.0, offset_path_penalty_from=at - 1),
@@ -77,18 +78,24 @@ def test_dist_pricing_switched_on_late_reaches_the_training_reward_from_its_step
     train(ds, _tiny(total_steps=at * 2), tmp_path / "a", resume=True, progress=False, tensorboard=False)
     train(ds, _tiny(total_steps=at * 2, offset_path_penalty=1.0, offset_path_penalty_from=at),
           tmp_path / "priced", resume=True, progress=False, tensorboard=False)
-    train(ds, _tiny(total_steps=at * 2, offset_path_penalty=1.0, offset_path_penalty_from=at * 10),
+    train(ds, _tiny(total_steps=at * 2, label_path_penalty=1.0, crossing_weight=3.0, offset_path_penalty_from=at),
+          tmp_path / "metric", resume=True, progress=False, tensorboard=False)
+    train(ds, _tiny(total_steps=at * 2, offset_path_penalty=1.0, label_path_penalty=1.0, crossing_weight=3.0,
+                    offset_path_penalty_from=at * 10),
           tmp_path / "later", resume=True, progress=False, tensorboard=False)
 
     def third_reward(name):  # the first collection after the resume: the same policy and random state in all
         return float(list(csv.DictReader(open(tmp_path / name / "progress.csv")))[2]["train/reward"])
 
     assert third_reward("priced") < third_reward("a") - 1e-4
+    assert third_reward("metric") < third_reward("a") - 1e-4
     assert third_reward("later") == pytest.approx(third_reward("a"), abs=1e-9)
     saved = torch.load(tmp_path / "priced" / "checkpoint.pt", weights_only=True)
     assert (saved["offset_path_penalty"], saved["offset_path_penalty_from"]) == (1.0, at)
     recorded = json.loads((tmp_path / "priced" / "config.json").read_text())["train"]
     assert (recorded["offset_path_penalty"], recorded["offset_path_penalty_from"]) == (1.0, at)
+    saved = torch.load(tmp_path / "metric" / "checkpoint.pt", weights_only=True)
+    assert (saved["label_path_penalty"], saved["crossing_weight"], saved["offset_path_penalty_from"]) == (1.0, 3.0, at)
 
 
 def test_occlusion_weight_changes_the_training_reward_only(tmp_path):
