@@ -245,13 +245,14 @@ class LabelWorld:
         r_occ = np.where(n_occ > 0, -rw.occlusion_penalty * n_occ, rw.occlusion_bonus) * pres
         r_int = np.where(n_int > 0, -rw.crossing_penalty * n_int, rw.crossing_bonus) * pres
         r_move = np.where(np.abs(a) >= cfg.no_move_threshold, -rw.movement_penalty, rw.movement_penalty).sum(-1)
+        if priced:  # each label's offset at the decision's start, then after every physics step
+            offset_path = np.concatenate([offsets_before[:, None], q], 1)
         if rw.offset_path_penalty:
-            path = np.concatenate([offsets_before[:, None], q], 1)
-            steps = np.linalg.norm(np.diff(path, axis=1), axis=-1) * pres
+            steps = np.linalg.norm(np.diff(offset_path, axis=1), axis=-1) * pres
             r_move = r_move - rw.offset_path_penalty * steps.sum(1)
         if rw.label_path_penalty:  # the DIST metric's extra path, over the same physics-step samples
             obj = np.concatenate([start[0][:, None], pos], 1)
-            lab = obj + np.concatenate([offsets_before[:, None], q], 1)
+            lab = obj + offset_path
             seen = np.concatenate([start[2][:, None], pres], 1)
             both = seen[:, 1:] & seen[:, :-1]
             extra = (np.linalg.norm(np.diff(lab, axis=1), axis=-1) -
