@@ -162,6 +162,8 @@ def make_critic(own_dim: int, neigh_dim: int, cfg: ModelConfig = ModelConfig()) 
 
 # --- checkpoints --------------------------------------------------------------------------------------------
 CHECKPOINT_FORMAT = "rllabel-policy-1"
+TRAINING_FORMAT = "rllabel-train-1"
+"""The format of a training run's ``checkpoint.pt`` (optimiser and RNG state besides the weights)."""
 
 
 def policy_state(actor, dims, model_cfg: ModelConfig, dataset: str, extra: dict | None = None) -> dict:
@@ -173,6 +175,9 @@ def policy_state(actor, dims, model_cfg: ModelConfig, dataset: str, extra: dict 
 def load_checkpoint(path) -> dict:
     """Load a checkpoint safely (``weights_only=True``) with clear errors for missing or corrupt files."""
     state = read_torch_file(path, "checkpoint")
+    if isinstance(state, dict) and state.get("format") == TRAINING_FORMAT:  # a run's checkpoint.pt, given by mistake
+        raise RLLabelError(f"{path} is a training checkpoint (the state `rllabel train --resume` continues), not a "
+                           f"policy; evaluate the run's policy file {Path(path).with_name('best.pt')}")
     if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
         raise RLLabelError(f"{path} is not an rllabel policy checkpoint (format {CHECKPOINT_FORMAT!r} expected)")
     for key in ("actor", "critic"):

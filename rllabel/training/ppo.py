@@ -34,7 +34,7 @@ from rllabel.evaluation.quick import run_quick
 from rllabel.evaluation.rollout import make_world
 from rllabel.geometry.metrics import objective
 from rllabel.models.policy import (LearnedPolicy, ModelConfig, actor_net, dims_from_env, make_actor,
-                                   load_checkpoint, make_critic, policy_state, read_torch_file)
+                                   TRAINING_FORMAT, load_checkpoint, make_critic, policy_state, read_torch_file)
 from rllabel.profiles import profile
 from rllabel.training.advantages import KEYS, masked_gae
 from rllabel.training.config import TrainConfig, controlled_at, schedules
@@ -232,7 +232,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
         if not ckpt_path.is_file():
             raise RLLabelError(f"nothing to resume in {out}: {STATE_FILE} not found")
         saved = read_torch_file(ckpt_path, "training checkpoint")
-        if not isinstance(saved, dict) or saved.get("format") != "rllabel-train-1":
+        if not isinstance(saved, dict) or saved.get("format") != TRAINING_FORMAT:
             raise RLLabelError(f"{ckpt_path} is not an rllabel training checkpoint; start a new --out")
         if saved.get("critic_lookahead"):
             raise RLLabelError(f"{ckpt_path} was trained with rllabel's retired asymmetric critic (critic "
@@ -266,7 +266,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
 
     def save_state():
         atomic_save({
-            "format": "rllabel-train-1", "dims": list(dims), "model": asdict(cfg.model),
+            "format": TRAINING_FORMAT, "dims": list(dims), "model": asdict(cfg.model),
             "actor": actor.state_dict(), "critic": critic.state_dict(), "optim": optim.state_dict(),
             "step": state["step"], "iteration": state["iteration"], "best": state["best"],
             "wall_s": state["wall_s"], "torch_rng": torch.get_rng_state(),

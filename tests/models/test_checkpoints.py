@@ -55,3 +55,12 @@ def test_mismatched_observation(tmp_path):
     path = _save(tmp_path, dims=(40, 13, 2))
     with pytest.raises(RLLabelError, match="expects observations"):
         load_policy(path, env_config("nba"))
+
+
+def test_training_checkpoint_given_as_a_policy_names_the_runs_policy_file(tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    path = run / "checkpoint.pt"
+    torch.save({"format": "rllabel-train-1", "actor": {}, "critic": {}, "step": 10}, path)
+    with pytest.raises(RLLabelError, match=r"training checkpoint .*best\.pt"):
+        load_policy(path)
