@@ -3,7 +3,7 @@
     .venv/bin/python eval/attention_speed.py [--embed 32 --hidden 64 --batch 1024 --repeats 6 --threads 1]
 
 Three versions read the same ``nn.MultiheadAttention`` parameters: PyTorch's layer, rllabel's matrix products
-before session 10 (one [N, T, 3E] projection sliced into queries, keys and values, and ``masked_fill``), and
+as of commit 66b931c (one [N, T, 3E] projection sliced into queries, keys and values, and ``masked_fill``), and
 rllabel's current ``masked_self_attention`` (three projections, the padding as an additive bias in
 ``baddbmm``). The script runs the actor and the critic forward and backward on one PPO minibatch of random
 observations (15 neighbour slots, a fifth of them padded), alternating the versions ``repeats`` times in one
@@ -29,7 +29,7 @@ def layer_attention(tokens, valid, attention):
 
 
 def sliced_attention(tokens, valid, attention):
-    """rllabel's matrix products before session 10: one projection sliced three ways, then ``masked_fill``."""
+    """rllabel's matrix products as of commit 66b931c: one projection sliced three ways, then ``masked_fill``."""
     n, t, e = tokens.shape
     h = attention.num_heads
     d = e // h

@@ -31,7 +31,7 @@ RL_LABEL_PIXEL_SCALE = (0.0375, 0.025)
 27 x 14.4 m area. Use it to reproduce the paper's scenes and Table 1."""
 
 UCY_HOMOGRAPHY_SCALE = (0.02104651, 0.02386598)
-"""Metres per centred pixel (x, y) of the ETH/UCY homography (OpenTraj ``students03/H.txt``, Social-GAN issue #5):
+"""Metres per centred pixel (x, y) of the ETH/UCY homography (OpenTraj ``students03/H.txt``, Social-GAN GitHub thread #5):
 the metric alternative. The homography also adds an offset (7.58, 6.87) m, which is left out here so that scenes
 stay centred like the RL-Label ones."""
 

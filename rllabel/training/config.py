@@ -154,13 +154,13 @@ RLLABEL_PPO = dict(
     gamma=0.9, minibatch=256, buffer_size=20_480, clip_value=False, curriculum=((0.0, 10 ** 6),),
     model=ModelConfig(embed=32, hidden=64, input_norm=True), augment=("mirror", "reverse"),
 )
-"""rllabel's settings beside the authors' recipe (``--recipe rllabel``; docs/experiments.md, sessions 6-8): every
+"""rllabel's settings beside the authors' recipe (``--recipe rllabel``; docs/experiments.md, 'PPO recipe'): every
 label controlled from the start, inputs standardised, a 1 s discount horizon (gamma 0.9 against 0.995), four
 times the gradient steps per sample (minibatches of 256), an update every collection (buffer 20,480) without
 value clipping, the 32/64 network (as good as 128/256 per step, 3.7x cheaper), and the train scenes' mirror
 images and time-reversed copies (4x the scenes). Measured on NBA at 1.56M steps: train-scene reward -0.014
 against -0.027 (the recipe with the same network, inputs and no curriculum); the augmentation then lowered the
-validation objective at 2.95M steps from 0.181 to 0.151 (session 9), where the 16 train scenes alone had
+validation objective at 2.95M steps from 0.181 to 0.151 (measured 2026-12-17), where the 16 train scenes alone had
 begun to be learnt by heart."""
 RECIPE_SETTINGS = {"mlagents": {}, "legacy": LEGACY_PPO, "rllabel": RLLABEL_PPO}
 """What each ``--recipe`` changes in the authors' recipe (the dataclass defaults)."""
