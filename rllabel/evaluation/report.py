@@ -314,10 +314,13 @@ class Page:
         self.html.append(f"<h{level}{a}>{html.escape(text)}</h{level}>")
         self.md += ["", "#" * level + " " + text, ""]
 
-    def p(self, text: str, cls: str = "") -> None:
+    def p(self, text: str, cls: str = "", lead: str = "") -> None:
+        """A paragraph of plain text; ``lead`` is a bold opening (``<b>`` / ``**``), the only markup a paragraph
+        takes, so the text itself is always escaped."""
         c = f' class="{cls}"' if cls else ""
-        self.html.append(f"<p{c}>{html.escape(text)}</p>")
-        self.md += [("> " if cls == "note" else "") + text, ""]
+        bold = f"<b>{html.escape(lead)}</b> " if lead else ""
+        self.html.append(f"<p{c}>{bold}{html.escape(text)}</p>")
+        self.md += [("> " if cls == "note" else "") + (f"**{lead}** " if lead else "") + text, ""]
 
     def note(self, text: str) -> None:
         self.p(text, "note")
@@ -435,9 +438,9 @@ def build_report(from_dirs, out_dir, runs=(), options: ReportOptions | None = No
                                                  f"{e.metrics.get('scenes', [])})" for e in evals) + ".", "meta")
     synthetic = [e.key for e in evals if e.metrics.get("meta", {}).get("synthetic")]
     if synthetic:
-        page.p(f"<b>Synthetic scenes</b> ({', '.join(synthetic)}): rllabel's built-in scenes, used because the public "
+        page.p(f"({', '.join(synthetic)}): rllabel's built-in scenes, used because the public "
                "data was not found ('rllabel data download' fetches it). These numbers are not comparable with the "
-               "paper's.", "note")
+               "paper's.", "note", lead="Synthetic scenes")
     notes_at = len(page.html), len(page.md)
 
     t = time.perf_counter()

@@ -133,3 +133,45 @@ def test_verdict_names_the_best_methods_and_who_beats_force():
     text = verdict(m)
     assert "fewest occlusions authors" in text and "fewest crossings no" in text and "motion among the methods that move labels rl" in text
     assert "Better than the tuned force on both OCC and INT: authors (0.070 / 0.050" in text and "rl (" not in text.split("Better")[1]
+
+
+def test_synthetic_banner_is_bold_html_not_escaped_markup(built):
+    """The banner that warns a reader about synthetic scenes must render: a real <b> element, no literal tags."""
+    from html.parser import HTMLParser
+
+    class Notes(HTMLParser):
+        def __init__(self):
+            super().__init__(convert_charrefs=False)
+            self.paras, self.bold, self._p, self._b = [], [], None, False
+
+        def handle_starttag(self, tag, attrs):
+            if tag == "p":
+                self._p = []
+            elif tag == "b" and self._p is not None:
+                self._b = True
+                self.bold.append("")
+
+        def handle_endtag(self, tag):
+            if tag == "p" and self._p is not None:
+                self.paras.append("".join(self._p))
+                self._p = None
+            elif tag == "b":
+                self._b = False
+
+        def handle_data(self, data):
+            if self._p is not None:
+                self._p.append(data)
+            if self._b:
+                self.bold[-1] += data
+
+        def handle_entityref(self, name):
+            self.handle_data(f"&{name};")
+
+    root, _, _ = built
+    parser = Notes()
+    parser.feed((root / "out" / "index.html").read_text())
+    banner = [p for p in parser.paras if "built-in scenes" in p]
+    assert len(banner) == 1, parser.paras[:5]
+    assert "&lt;b&gt;" not in banner[0] and "<b>" not in banner[0], banner[0]
+    assert "Synthetic scenes" in parser.bold
+    assert "**Synthetic scenes**" in (root / "out" / "report.md").read_text()
