@@ -65,12 +65,12 @@ class ForceWeights:
 
 
 TUNED = {
-    # rllabel.baselines.tune_force --dataset nba --settings 511 --seed 0 (eval/force_search/nba.json)
+    # rllabel.baselines.tune_force --dataset nba --settings 511 --seed 0 (its scores: eval/force_search/nba.json at commit ff2515f)
     "nba": ForceWeights(label_repulsion=1.821, object_repulsion=15.4, margin=0.2141, anchor=0.07193, crossing=2.474, edge=0.5959, lookahead=0.3646, gain=3.406, max_speed=2.512, smoothing=0.08112, deadband=0.2882),
-    # rllabel.baselines.tune_force --dataset stu --settings 255 --per-batch 16 --seed 0 (eval/force_search/stu.json)
+    # rllabel.baselines.tune_force --dataset stu --settings 255 --per-batch 16 --seed 0 (its scores: eval/force_search/stu.json at commit ff2515f)
     "stu": ForceWeights(label_repulsion=7.788, object_repulsion=5.909, margin=0.1846, anchor=0.1664, crossing=4.924, edge=9.442, lookahead=0.6855, gain=4.569, max_speed=2.91, smoothing=0.35, deadband=0.05404),
 }
-"""Weights chosen by the random search (see README, 'The force baseline'); replaced when re-tuned."""
+"""Weights chosen by the random search (docs/experiments.md, 'Baselines'); replaced when re-tuned."""
 
 
 class ForceBaseline:

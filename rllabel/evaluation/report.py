@@ -420,13 +420,8 @@ def build_report(from_dirs, out_dir, runs=(), options: ReportOptions | None = No
     run_dirs = [Path(r) for r in runs]
     for ev in evals:  # training logs beside the checkpoints of rl methods
         for m in ev.metrics["methods"].values():
-            ck = _checkpoint_path(m.get("checkpoint"), ev.folder)
-            run = ck.parent if ck is not None else None
-            shipped = ck.parent / "records" / "shipped.json" if ck is not None else None
-            if shipped is not None and shipped.is_file():  # a shipped policy: its run's records
-                name = json.loads(shipped.read_text()).get(ck.name)
-                run = ck.parent / "records" / name if name else run
-            if run is not None and (run / "progress.csv").is_file() and run not in run_dirs:
+            run = _training_log(_checkpoint_path(m.get("checkpoint"), ev.folder))
+            if run is not None and run not in run_dirs:
                 run_dirs.append(run)
     summary = {"out": str(out), "datasets": [e.key for e in evals], "timings": {}, "pixel_vs_ray": [], "notes": notes}
 
@@ -491,6 +486,20 @@ def build_report(from_dirs, out_dir, runs=(), options: ReportOptions | None = No
     summary["html"] = str(out / "index.html")
     summary["markdown"] = str(out / "report.md")
     return summary
+
+
+def _training_log(ck: Path | None) -> Path | None:
+    """The training curve of a checkpoint, so that a report shows how the evaluated policy was trained.
+
+    A shipped policy (``policies/nba.pt``) has its model card's curve beside it (``policies/nba-progress.csv``);
+    a run's ``best.pt`` has the run's ``progress.csv`` in its folder. None when neither exists.
+    """
+    if ck is None:
+        return None
+    card = ck.with_name(f"{ck.stem}-progress.csv")
+    if card.is_file():
+        return card
+    return ck.parent if (ck.parent / "progress.csv").is_file() else None
 
 
 def _checkpoint_path(ckpt, folder: Path) -> Path | None:

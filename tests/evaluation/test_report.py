@@ -10,6 +10,7 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from rllabel.cli import main  # noqa: E402
@@ -133,6 +134,30 @@ def test_verdict_names_the_best_methods_and_who_beats_force():
     text = verdict(m)
     assert "fewest occlusions authors" in text and "fewest crossings no" in text and "motion among the methods that move labels rl" in text
     assert "Better than the tuned force on both OCC and INT: authors (0.070 / 0.050" in text and "rl (" not in text.split("Better")[1]
+
+
+def test_a_checkpoints_training_curve_is_its_model_cards_csv_or_its_runs_progress(tmp_path):
+    """The report draws a shipped policy's curve from the CSV beside it, a run's best.pt from its run folder."""
+    from rllabel.evaluation.report import _read_run, _training_log
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "best.pt").write_bytes(b"")
+    assert _training_log(run / "best.pt") is None  # no progress.csv: no curve
+    (run / "progress.csv").write_text("step,iteration,train/reward\n100,1,-0.2\n")
+    assert _training_log(run / "best.pt") == run
+    (run / "best-progress.csv").write_text("step,iteration,train/reward\n100,1,-0.1\n")
+    assert _training_log(run / "best.pt") == run / "best-progress.csv"  # a model card's curve wins
+    assert _training_log(None) is None
+
+    policies = Path(__file__).resolve().parents[2] / "policies"
+    for name, best in (("nba", 0.1249), ("stu", 0.2331)):  # the cards' best validation objectives
+        log = _training_log(policies / f"{name}.pt")
+        assert log == policies / f"{name}-progress.csv", name
+        curve = _read_run(log, notes := [])
+        assert curve is not None and not notes, notes
+        assert curve["name"] == f"{name}-progress"
+        assert round(float(np.nanmin(curve["val"]["objective"])), 4) == best, name
 
 
 def test_synthetic_banner_is_bold_html_not_escaped_markup(built):
