@@ -227,7 +227,9 @@ def bench_policy(checkpoint=None, labels=POLICY_SWEEP, decisions: int = 100, war
     torch.set_num_threads(1)
     tmp = tempfile.TemporaryDirectory()
     try:
-        shipped = Path(__file__).resolve().parents[1] / "policies" / "nba.pt"
+        from rllabel.resources import shipped_policy
+
+        shipped = shipped_policy("nba")
         if checkpoint is None and shipped.is_file() and not load_checkpoint(shipped).get("residual_force"):
             checkpoint = str(shipped)  # (a residual policy cannot be exported: time the architecture instead)
         if checkpoint is None:
@@ -372,8 +374,161 @@ def reference_matmul_ms(size: int = 512, repeats: int = 30) -> float:
     return float(np.median(times) * 1e3)
 
 
+# --- the PPO update's efficiency ---------------------------------------------------------------------------
+SHIPPED_DIMS = (54, 14, 2)
+"""Observation and action sizes of the shipped NBA policy (3 stacked self vectors of 18, 13 + 1 overlap
+values per neighbour, 2 action components): the shapes a PPO minibatch of the shipped recipe has."""
+
+
+def resolve_device(device: str) -> str:
+    """'cpu', 'cuda' or 'auto' (CUDA where there is one) as a torch device name; 'cuda' without CUDA is
+    refused in one line rather than failing deep inside a kernel."""
+    from rllabel.errors import RLLabelError
+
+    if device not in ("cpu", "cuda", "auto"):
+        raise RLLabelError(f"--device takes cpu, cuda or auto, not {device!r}")
+    if device == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    if device == "cuda" and not torch.cuda.is_available():
+        raise RLLabelError(f"--device cuda: this torch ({torch.__version__}) sees no CUDA device")
+    return device
+
+
+def ppo_update_parts(embed: int, hidden: int, device: str = "cpu", dims=SHIPPED_DIMS):
+    """Actor, critic, ``ClipPPOLoss`` and Adam as ``rllabel.training.ppo.train`` builds them for the shipped
+    recipe (Gaussian head with the per-component ratio, squared value loss without value clipping, input
+    standardisation), so that a timed step costs what a training step costs."""
+    from torchrl.objectives import ClipPPOLoss
+
+    from rllabel.models.policy import ModelConfig, make_actor, make_critic
+    from rllabel.training.advantages import KEYS
+    from rllabel.training.config import train_config
+
+    cfg = train_config("nba", recipe="rllabel", model=ModelConfig(embed=embed, hidden=hidden, input_norm=True))
+    actor = make_actor(*dims, cfg.model, per_component_log_prob=cfg.ratio == "per-component").to(device)
+    critic = make_critic(dims[0], dims[1], cfg.model).to(device)
+    loss = ClipPPOLoss(actor, critic, clip_epsilon=cfg.clip, entropy_coeff=cfg.entropy / dims[2],
+                       critic_coeff=cfg.value_coef, loss_critic_type=cfg.value_loss,
+                       clip_value=cfg.clip if cfg.clip_value else None, normalize_advantage=False)
+    loss.set_keys(**KEYS)
+    return actor, critic, loss, torch.optim.Adam(loss.parameters(), lr=cfg.lr)
+
+
+def synthetic_samples(actor, n: int, dims=SHIPPED_DIMS, neighbours: int = 15, seed: int = 0, device: str = "cpu"):
+    """A PPO buffer of ``n`` agent-steps with every entry the trainer's buffer holds (observation, the actor's
+    sampled action, its log-probability, loc and scale, mask, value, advantage and value target): indexing a
+    minibatch out of it costs what it costs in training. Random observations: the cost depends on the shapes."""
+    from tensordict import TensorDict
+
+    from rllabel.models.policy import ACTION, VALUE
+
+    g = torch.Generator().manual_seed(seed)
+    obs = TensorDict({"own": torch.randn(n, dims[0], generator=g),
+                      "neighbours": torch.randn(n, neighbours, dims[1], generator=g),
+                      "neighbour_mask": torch.rand(n, neighbours, generator=g) < 0.9}, batch_size=[n])
+    td = TensorDict({"agents": TensorDict({"observation": obs, "mask": torch.ones(n, dtype=torch.bool)},
+                                          batch_size=[n])}, batch_size=[n]).to(device)
+    with torch.no_grad():
+        actor(td)
+    for key in (VALUE, ("agents", "advantage"), ("agents", "value_target")):
+        td.set(key, torch.randn(n, 1, generator=g).to(device))
+    assert td.get(ACTION).shape == (n, dims[2])
+    return td
+
+
+def _sync(device: str) -> None:
+    if device == "cuda":
+        torch.cuda.synchronize()
+
+
+class _GlobalOnly:
+    """Stands in for ``FlopCounterMode``'s per-module tracker, whose hooks fail on modules that hold a
+    TensorDict (``ClipPPOLoss`` keeps its parameters in one): every count goes to the total only."""
+
+    parents = {"Global"}
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *args):
+        return None
+
+
+def count_flops(fn, *args) -> int:
+    """Floating-point operations of ``fn(*args)``, forward and backward, as ``FlopCounterMode`` counts them."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    counter = FlopCounterMode(display=False)
+    counter.mod_tracker = _GlobalOnly()
+    with counter:
+        fn(*args)
+    return int(counter.get_total_flops())
+
+
+def update_efficiency(embed: int = 64, hidden: int = 128, minibatch: int = 256, threads: int = 1,
+                      device: str = "cpu", repeats: int = 15, seed: int = 0) -> dict:
+    """Floating-point work per second of one PPO minibatch step over that of a square matmul of the same work.
+
+    The step is the trainer's (``rllabel.training.ppo.train``): index a minibatch out of the buffer, run
+    ``ClipPPOLoss`` (actor and critic forward), backward, Adam's step, read the three losses. Its work is
+    counted by ``torch.utils.flop_counter.FlopCounterMode`` (matrix products; elementwise work is not
+    counted, so it shows up as lost rate). The yardstick is ``torch.matmul`` of two n x n matrices with
+    2 n^3 the same work, on the same threads and device, timed interleaved with the step so that a busy
+    machine slows both alike. 1.0 would mean the step runs its arithmetic as fast as one big matmul.
+    """
+    device = resolve_device(device)
+    old_threads = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        torch.manual_seed(seed)
+        actor, _, loss, optim = ppo_update_parts(embed, hidden, device)
+        samples = synthetic_samples(actor, 8 * minibatch, seed=seed, device=device)
+        perm = torch.randperm(samples.shape[0])
+
+        def step(i: int) -> None:
+            s = (i % 8) * minibatch
+            lv = loss(samples[perm[s:s + minibatch]])
+            total = lv["loss_objective"] + lv["loss_critic"] + lv["loss_entropy"]
+            optim.zero_grad()
+            total.backward()
+            optim.step()
+            [float(lv[k].detach()) for k in ("loss_objective", "loss_critic", "loss_entropy")]
+
+        flops = count_flops(step, 0)
+        size = max(int(round((flops / 2) ** (1 / 3))), 1)
+        a, b = torch.randn(size, size, device=device), torch.randn(size, size, device=device)
+        step_s, mm_s = [], []
+        for i in range(3 + repeats):
+            _sync(device)
+            t0 = time.perf_counter()
+            step(i)
+            _sync(device)
+            t1 = time.perf_counter()
+            a @ b
+            _sync(device)
+            if i >= 3:  # the first steps warm up allocators, kernels and Adam's state
+                step_s.append(t1 - t0)
+                mm_s.append(time.perf_counter() - t1)
+    finally:
+        torch.set_num_threads(old_threads)
+    t_step, t_mm = float(np.median(step_s)), float(np.median(mm_s))
+    return {"embed": embed, "hidden": hidden, "minibatch": minibatch, "threads": threads, "device": device,
+            "gflop": flops / 1e9, "step_ms": 1e3 * t_step, "gflop_per_s": flops / t_step / 1e9,
+            "matmul_size": size, "matmul_gflop_per_s": 2 * size ** 3 / t_mm / 1e9,
+            "update_flops_over_matmul": (flops / t_step) / (2 * size ** 3 / t_mm), "repeats": repeats}
+
+
+def format_update_efficiency(e: dict) -> list[str]:
+    """The yardstick's lines of ``bench train`` (its ratio line is parsed by scripts)."""
+    return [f"PPO minibatch step ({e['embed']}/{e['hidden']}, minibatch {e['minibatch']}, {e['threads']} thread(s), "
+            f"{e['device']}; ClipPPOLoss forward + backward + Adam): {e['gflop']:.3f} GFLOP in {e['step_ms']:.1f} ms "
+            f"= {e['gflop_per_s']:.1f} GFLOP/s; a {e['matmul_size']} x {e['matmul_size']} matmul of the same work: "
+            f"{e['matmul_gflop_per_s']:.1f} GFLOP/s",
+            f"update_flops_over_matmul: {e['update_flops_over_matmul']:.2f}"]
+
+
 def bench_train(dataset, workers=(1, 2), iterations: int = 4, num_envs: int = 64, horizon: int = 32,
-                embed: int = 128, hidden: int = 256, seed: int = 0) -> dict:
+                embed: int = 64, hidden: int = 128, seed: int = 0, minibatch: int = 256, device: str = "cpu") -> dict:
     """End-to-end training throughput (agent-decisions per second: collection, GAE and PPO updates).
 
     Each setting runs ``iterations`` PPO updates (the recipe's network, head, epochs and minibatch; one
@@ -382,19 +537,32 @@ def bench_train(dataset, workers=(1, 2), iterations: int = 4, num_envs: int = 64
     ``MultiSyncCollector``). No validation runs are timed. Each row also splits the wall time into
     collection (simulation and the actor's sampling), GAE (the critic) and PPO updates, from the run's log.
     """
+    import dataclasses
     import tempfile
 
+    from rllabel.errors import RLLabelError
     from rllabel.models.policy import ModelConfig
-    from rllabel.training.config import train_config
+    from rllabel.training.config import TrainConfig, train_config
     from rllabel.training.ppo import train
 
+    if minibatch < 1:
+        raise RLLabelError(f"--minibatch needs a positive number of agent-steps, got {minibatch}")
+    if min(embed, hidden) < 1:
+        raise RLLabelError(f"--embed and --hidden need positive widths, got {embed}/{hidden}")
+    device = resolve_device(device)
+    # The training configuration's device field, where this rllabel's trainer has one.
+    on_device = {"device": device} if "device" in {f.name for f in dataclasses.fields(TrainConfig)} else {}
+    if device != "cpu" and not on_device:
+        raise RLLabelError(f"--device {device}: this rllabel's trainer runs on the CPU only")
+    # The update's yardstick, measured in the same run on the trainer's threads and device.
+    efficiency = update_efficiency(embed, hidden, minibatch, TrainConfig().threads, device, seed=seed)
     rows = []
     for w in workers:
         probe = max(len(s.ids) for s in dataset.scenes)  # upper bound on labels per scene
         cfg = train_config(profile(dataset).key, seed=seed, num_envs=num_envs,
                            horizon=horizon, curriculum=((0.0, 10 ** 6),), eval_every=10 ** 9, workers=w,
-                           total_steps=iterations * num_envs * horizon * probe, buffer_size=0,
-                           model=ModelConfig(embed=embed, hidden=hidden))
+                           total_steps=iterations * num_envs * horizon * probe, buffer_size=0, minibatch=minibatch,
+                           model=ModelConfig(embed=embed, hidden=hidden), **on_device)
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
             summary = train(dataset, cfg, tmp, progress=False, tensorboard=False, log=lambda s: None,
@@ -413,12 +581,14 @@ def bench_train(dataset, workers=(1, 2), iterations: int = 4, num_envs: int = 64
                      "wall_s": wall, "label_decisions_per_s": summary["steps"] / wall,
                      **split, **{f"{k[:-2]}_share": v / wall for k, v in split.items()}})
     return {"benchmark": "train", "dataset": dataset.name, "num_envs": num_envs, "horizon": horizon,
-            "model": {"embed": embed, "hidden": hidden}, "rows": rows, "cpu_count": os.cpu_count()}
+            "minibatch": minibatch, "device": device, "model": {"embed": embed, "hidden": hidden}, "rows": rows,
+            "update_efficiency": efficiency, "cpu_count": os.cpu_count()}
 
 
 def format_train(result: dict) -> str:
     lines = [f"dataset: {result['dataset']}  envs: {result['num_envs']}  horizon: {result['horizon']}  "
-             f"network: {result['model']['embed']}/{result['model']['hidden']}",
+             f"network: {result['model']['embed']}/{result['model']['hidden']}  "
+             f"minibatch: {result.get('minibatch', 1024)}  device: {result.get('device', 'cpu')}",
              "| collector workers | agent-steps | wall (s) | label-decisions/s | collection (simulation / observation "
              "/ inference) | GAE | PPO updates |",
              "|---|---|---|---|---|---|---|"]
@@ -428,6 +598,8 @@ def format_train(result: dict) -> str:
         lines.append(f"| {r['workers']} | {r['steps']:,} | {r['wall_s']:.1f} | {r['label_decisions_per_s']:.0f} | "
                      f"{r['collect_share']:.0%}{parts} | {r['gae_share']:.0%} | {r['update_share']:.0%} |")
     last = result["rows"][-1]
+    if "update_efficiency" in result:
+        lines += format_update_efficiency(result["update_efficiency"])
     lines.append(f"train_label_decisions_per_s: {last['label_decisions_per_s']:.0f}")
     return "\n".join(lines)
 
