@@ -87,7 +87,9 @@ def cmd_bench(args) -> None:
         ds = _load(args.dataset)
         workers = [1, 2] if args.workers is None else _int_list(args.workers, "--workers")
         result = bench.bench_train(ds, workers, iterations=args.iterations,
-                                   num_envs=64 if args.num_envs == 512 else args.num_envs, seed=args.seed)
+                                   num_envs=64 if args.num_envs == 512 else args.num_envs, seed=args.seed,
+                                   embed=args.embed, hidden=args.hidden, minibatch=args.minibatch,
+                                   device=args.device)
         bench.write_json(result, args.json)
         print(bench.format_train(result))
 
@@ -543,6 +545,12 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--workers", default=None, help="bench train: comma-separated collector process counts (1,2)")
     bench.add_argument("--iterations", type=int, default=4, help="bench train: PPO iterations per setting")
     bench.add_argument("--checkpoint", default=None, help="bench policy: the policy to time (default policies/nba.pt or a random actor)")
+    bench.add_argument("--embed", type=int, default=64, help="bench train: embedding width (default: the shipped 64)")
+    bench.add_argument("--hidden", type=int, default=128, help="bench train: MLP width (default: the shipped 128)")
+    bench.add_argument("--minibatch", type=int, default=256,
+                       help="bench train: agent-steps per PPO gradient step (default: the shipped recipe's 256)")
+    bench.add_argument("--device", default="cpu", choices=["cpu", "cuda", "auto"],
+                       help="bench train: where the networks and PPO updates run (auto: cuda when available)")
     bench.set_defaults(func=cmd_bench)
 
     ex = sub.add_parser("export", help="export a policy checkpoint to one ONNX file for rllabel.runtime")
