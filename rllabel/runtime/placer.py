@@ -44,6 +44,9 @@ TIME_EPS = 1e-9
 MAX_COORDINATE = 1e6
 """Largest accepted |coordinate| (m) or |velocity| (m/s): beyond it the input is bad, not a scene."""
 INVALID_MODES = ("raise", "drop")
+NON_REAL_KINDS = {"b": "booleans", "c": "complex numbers", "O": "Python objects", "U": "text", "S": "bytes",
+                  "V": "raw records", "M": "dates", "m": "time spans"}
+"""numpy dtype kinds that positions and velocities refuse, with the words an error uses for them."""
 
 
 @dataclass
@@ -339,11 +342,19 @@ class LabelPlacer:
 
 
 def _as_points(a, n: int, name: str) -> np.ndarray:
-    """[N, 2] or [N, 3] floats -> [N, 3] (z = 0 for ground positions)."""
+    """[N, 2] or [N, 3] floats -> [N, 3] (z = 0 for ground positions).
+
+    Only real numbers are accepted: a float cast would silently read booleans as 0/1 m, drop the imaginary
+    part of complex values and parse numeric strings, all of which are an application's bug, not a scene.
+    """
     try:
-        arr = np.asarray(a, float)
+        raw = np.asarray(a)
     except (TypeError, ValueError):
         raise PlacerInputError(f"{name} must be numeric, shape (N, 2) or (N, 3)") from None
+    if raw.dtype.kind not in "iuf":
+        what = NON_REAL_KINDS.get(raw.dtype.kind, "not real numbers")
+        raise PlacerInputError(f"{name} must be numeric (real floats or ints), got dtype {raw.dtype} ({what})")
+    arr = raw.astype(float)
     if n == 0 and arr.size == 0:
         return np.zeros((0, 3))
     if arr.ndim != 2 or arr.shape[1] not in (2, 3) or arr.shape[0] != n:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -180,3 +182,60 @@ def test_onnx_without_rllabel_metadata(tmp_path):
     onnx.save(helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)]), str(path))
     with pytest.raises(PolicyFileError, match="not an rllabel policy export"):
         LabelPlacer(path)
+
+
+NON_REAL = {
+    "bool": np.array([[True, False], [False, True], [True, True]]),
+    "complex": POS + 1j,
+    "object": POS.astype(object),
+    "string": POS.astype(str),
+}
+
+
+@pytest.mark.parametrize("argument", ["positions", "velocities"])
+@pytest.mark.parametrize("kind", sorted(NON_REAL))
+def test_non_real_dtypes_are_refused_by_name(placer, argument, kind):
+    """Booleans would become 0/1 m and complex values would lose their imaginary part (with a numpy warning):
+    the error names the argument and the dtype instead, and the placer's state is untouched."""
+    import warnings
+
+    bad = NON_REAL[kind]
+    pos, vel = (bad, VEL) if argument == "positions" else (POS, bad)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy's ComplexWarning must not leak
+        with pytest.raises(PlacerInputError, match=rf"^{argument} must be numeric \(real .*dtype {re.escape(str(bad.dtype))}"):
+            placer.update(IDS, pos, vel)
+    assert placer.num_labels == 0
+
+
+@pytest.mark.parametrize("dtype", [np.int32, np.uint8, np.float32, np.float64])
+def test_real_dtypes_still_place(placer, dtype):
+    out = placer.update(IDS, POS.astype(dtype), VEL.astype(dtype))
+    assert out.ids == IDS and np.isfinite(out.label_pos).all()
+
+
+def _non_real_arrays():
+    from hypothesis import strategies as st
+    from hypothesis.extra.numpy import arrays
+
+    dtypes = st.sampled_from([np.bool_, np.complex64, np.complex128, object, "U4", "S4", "datetime64[s]",
+                              "timedelta64[s]"])
+    return st.tuples(dtypes, st.sampled_from([2, 3])).flatmap(
+        lambda d: arrays(d[0], (3, d[1]), elements=st.just(np.zeros(1, d[0])[0])) if d[0] is object
+        else arrays(d[0], (3, d[1])))
+
+
+def test_any_non_real_dtype_for_either_argument_is_refused():
+    """Property: every bool, complex, object, text, bytes or date array as positions or as velocities."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    @settings(max_examples=150, deadline=None)
+    @given(bad=_non_real_arrays(), argument=st.sampled_from(["positions", "velocities"]))
+    def check(bad, argument):
+        placer = LabelPlacer(still, config=CFG)
+        pos, vel = (bad, VEL) if argument == "positions" else (POS, bad)
+        with pytest.raises(PlacerInputError, match=rf"^{argument} must be numeric \(real .*dtype {re.escape(str(bad.dtype))}"):
+            placer.update(IDS, pos, vel)
+
+    check()
