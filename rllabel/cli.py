@@ -230,7 +230,8 @@ def cmd_demo(args) -> None:
 
     t_start = time.perf_counter()
     spent: dict[str, float] = {}
-    root = Path(__file__).resolve().parents[1]
+    from rllabel.resources import shipped_policy
+
     names = ["nba", "stu"] if data_root() is not None else ["synthetic-court", "synthetic-campus"]
     if data_root() is None:
         print("no public data found: the demo runs on rllabel's built-in synthetic scenes, whose numbers are not "
@@ -243,7 +244,7 @@ def cmd_demo(args) -> None:
         methods = "no,force-published,force"
         if not ds.synthetic and (data_root() / "authors_models").is_dir():  # the authors' trained policy
             methods += ",authors"
-        shipped = root / "policies" / f"{'stu' if ds.kind == 'campus' else 'nba'}.pt"
+        shipped = shipped_policy("stu" if ds.kind == "campus" else "nba")
         if shipped.is_file():
             methods += f",rl={shipped}"
         print(f"== {name}: {methods}", file=sys.stderr)

@@ -115,7 +115,11 @@ def make_policy(kind: str, config, dataset, checkpoint: str | None = None, scene
 
 def git_revision() -> str:
     try:
-        root = Path(__file__).resolve().parents[2]
+        from rllabel.resources import repo_root
+
+        root = repo_root()
+        if root is None:  # an installed wheel: no checkout to ask
+            return "unknown"
         rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=5)
         dirty = subprocess.run(["git", "status", "--porcelain"], cwd=root, capture_output=True, text=True, timeout=5)
         return rev.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "") if rev.returncode == 0 else "unknown"

@@ -10,17 +10,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from rllabel.errors import RLLabelError
 from rllabel.geometry.camera import head_rotation
+from rllabel.resources import assets_dir
 from rllabel.scene import names
 from rllabel.scene.layout import Layout
 
-ASSETS = Path(__file__).resolve().parents[2] / "assets" / "mjcf"
+ASSETS = assets_dir()
 SCENE_FILES = {"court": ASSETS / "court.xml", "campus": ASSETS / "campus.xml"}
 PARKED_Z = -50.0
 """Height at which absent (padded or not yet entered) objects wait, out of view and out of every ray."""
