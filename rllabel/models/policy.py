@@ -10,6 +10,8 @@
 
 from __future__ import annotations
 
+import re
+import warnings
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -196,10 +198,37 @@ def read_torch_file(path, what: str = "checkpoint"):
     if p.stat().st_size == 0:
         raise RLLabelError(f"{what} {path} is empty")
     try:
-        return torch.load(p, map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():  # random bytes make torch warn about odd pickle protocols first
+            warnings.simplefilter("ignore")
+            return torch.load(p, map_location="cpu", weights_only=True)
     except Exception as err:  # truncated zip, wrong format, pickled objects that are not plain data
-        msg = str(err).splitlines()[0][:120] if str(err) else ""
-        raise RLLabelError(f"{what} {path} cannot be read ({type(err).__name__}: {msg})") from None
+        raise RLLabelError(f"not a rllabel checkpoint: {path} ({unreadable_reason(p, err)})") from None
+
+
+def unreadable_reason(path: Path, err: Exception) -> str:
+    """A short, whole-phrase reason why ``torch.load`` failed, for a one-line error.
+
+    PyTorch's own weights-only messages run to several paragraphs about ``weights_only=False`` (which rllabel
+    never uses: a checkpoint is data, not code), so only their gist is kept.
+    """
+    if isinstance(err, OSError):
+        return f"cannot be read: {err.strerror or type(err).__name__}"
+    text = str(err)
+    gist = text.split("WeightsUnpickler error:", 1)[1] if "WeightsUnpickler error:" in text else text
+    gist = next((line.strip() for line in gist.splitlines() if line.strip()), type(err).__name__)
+    gist = gist.split(". ", 1)[0].rstrip(".")[:80]
+    found = re.match(r"Unsupported global: GLOBAL (\S+)", gist)
+    with open(path, "rb") as f:
+        head = f.read(2)
+    if found:
+        reason = f"it holds a pickled {found.group(1)[:60]}, not plain weights"
+    elif head.startswith(b"PK"):
+        reason = "a damaged or truncated PyTorch archive"
+    elif head.startswith(b"\x80"):
+        reason = f"a damaged pickle ({gist})"
+    else:
+        reason = "not a PyTorch file, neither a zip archive nor a pickle"
+    return f"cannot be read: {reason}"
 
 
 def actor_from_state(state: dict, path="checkpoint"):

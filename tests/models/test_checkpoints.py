@@ -64,3 +64,54 @@ def test_training_checkpoint_given_as_a_policy_names_the_runs_policy_file(tmp_pa
     torch.save({"format": "rllabel-train-1", "actor": {}, "critic": {}, "step": 10}, path)
     with pytest.raises(RLLabelError, match=r"training checkpoint .*best\.pt"):
         load_policy(path)
+
+
+def _random_bytes(path, seed=0, size=4096):
+    import numpy as np
+
+    path.write_bytes(np.random.default_rng(seed).integers(0, 256, size, dtype=np.uint8).tobytes())
+    return path
+
+
+def test_random_bytes_are_one_short_line_that_says_not_a_checkpoint(tmp_path):
+    """PyTorch's own weights-only message is paragraphs long; the user gets the file and a short reason."""
+    for seed in range(20):
+        path = _random_bytes(tmp_path / f"r{seed}.pt", seed)
+        with pytest.raises(RLLabelError) as err:
+            load_policy(path)
+        text = str(err.value)
+        assert text.startswith(f"not a rllabel checkpoint: {path} (") and text.endswith(")"), text
+        assert "\n" not in text and len(text) < len(str(path)) + 140 and "weights_only" not in text, text
+
+
+def test_pickled_objects_and_truncated_archives_name_the_reason(tmp_path):
+    import datetime
+
+    obj = tmp_path / "obj.pt"
+    torch.save({"when": datetime.datetime(2020, 1, 1)}, obj)
+    with pytest.raises(RLLabelError, match=r"^not a rllabel checkpoint: .*obj\.pt \(.*pickled datetime\.datetime"):
+        load_policy(obj)
+    cut = _save(tmp_path)
+    cut.write_bytes(cut.read_bytes()[:300])
+    with pytest.raises(RLLabelError, match=r"^not a rllabel checkpoint: .*p\.pt \(.*damaged or truncated"):
+        load_policy(cut)
+
+
+@pytest.mark.parametrize("command", ["eval", "export", "init-from", "resume"])
+def test_every_command_that_reads_a_checkpoint_gives_the_same_line(tmp_path, capsys, command):
+    from rllabel.cli import main
+
+    bad = _random_bytes(tmp_path / "bad.pt")
+    run = tmp_path / "run"
+    if command == "resume":
+        run.mkdir()
+        bad = _random_bytes(run / "checkpoint.pt")
+        (run / "config.json").write_text('{"dataset": "synthetic-court", "train": {}}')
+    argv = {"eval": ["eval", "--dataset", "synthetic-court", "--methods", f"rl={bad}"],
+            "export": ["export", "--checkpoint", str(bad), "--out", str(tmp_path / "x.onnx")],
+            "init-from": ["train", "--dataset", "synthetic-court", "--init-from", str(bad), "--out", str(run),
+                          "--total-steps", "100", "--no-progress", "--threads", "1"],
+            "resume": ["train", "--resume", str(run), "--no-progress", "--threads", "1"]}[command]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"rllabel: error: not a rllabel checkpoint: {bad} ("), err
