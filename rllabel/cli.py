@@ -117,6 +117,8 @@ def cmd_export(args) -> None:
 def cmd_eval(args) -> None:
     from rllabel.evaluation.harness import evaluate, parse_methods
 
+    if args.suite:
+        return cmd_eval_suite(args)
     methods = parse_methods(args.methods)
     if args.out:
         check_out_dir(args.out)
@@ -128,6 +130,28 @@ def cmd_eval(args) -> None:
     print(format_table(result))
     if args.out:
         print(f"wrote {args.out}/metrics.json, per_scene.csv, table.md and rollouts/", file=sys.stderr)
+
+
+SUITE_METHODS = "no,force,authors,rl"
+"""What ``--suite`` runs without ``--methods`` (whose eval default is no,force-published,force): a suite pairs
+every method with force and the authors' policy."""
+
+
+def cmd_eval_suite(args) -> None:
+    """``rllabel eval --suite NAME``: every entry of a committed suite file (rllabel/evaluation/suite.py)."""
+    from rllabel.evaluation.suite import format_suite, run_suite
+
+    if not args.out:
+        raise RLLabelError("--suite needs --out DIR (one folder per entry, suite.json and suite.md go there)")
+    if args.yaw:
+        raise RLLabelError("--yaw does not apply to --suite: the suite file fixes every entry's viewpoint")
+    check_out_dir(args.out)
+    entries = [e.strip() for e in args.entries.split(",") if e.strip()] if args.entries else None
+    summary = run_suite(args.suite, args.out, SUITE_METHODS if args.methods == "no,force-published,force" else
+                        args.methods, args.part, entries, seed=args.seed,
+                        log=lambda s: print(s, file=sys.stderr))
+    print(format_suite(summary))
+    print(f"wrote {args.out}/suite.json, suite.md and one folder per entry", file=sys.stderr)
 
 
 def _augment_arg(value: str | None) -> tuple[str, ...] | None:
@@ -404,6 +428,12 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--out", default=None, help="folder for metrics.json, per_scene.csv, table.md, rollouts/")
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--yaw", type=float, default=0.0, help="turn the viewer's head by YAW degrees (default: the authors' viewpoint)")
+    ev.add_argument("--suite", default=None, metavar="NAME",
+                    help="run a committed suite instead of one data set: 'unseen' (scenes no training or selection "
+                         "has seen; rllabel/evaluation/suites/unseen.toml) or a suite .toml file; --methods "
+                         "defaults to no,force,authors,rl there")
+    ev.add_argument("--part", default="test", choices=["test", "val", "all"], help="with --suite: which part to run")
+    ev.add_argument("--entries", default=None, metavar="NAME,...", help="with --suite: only these entries")
     ev.set_defaults(func=cmd_eval)
 
     tr = sub.add_parser("train", help="train the RL-Label agent with PPO")

@@ -94,6 +94,11 @@ class LabelEnvConfig:
     """Head yaw (degrees) drawn uniformly per episode; (0, 0) = the authors' fixed viewpoint."""
     pitch_range: tuple[float, float] = (45.0, 45.0)
     """Head pitch downwards (degrees) drawn uniformly per episode."""
+    view_distance: float = 0.0
+    """Metres the viewer stands farther from the scene (negative: nearer) along the authors' line of sight
+    (yaw 0, pitch 45 degrees); 0 = the authors' camera position. The head still turns by ``yaw_range`` and
+    ``pitch_range`` about the moved position, so a viewpoint suite can ask how a placement survives a viewer
+    who walks up to or away from the scene."""
     initial_offset: float = 0.0
     """rllabel's exploring starts (training only; 0 = the paper's start, every label above its object): each
     episode's labels start at a uniformly random offset within this fraction of the label square, so PPO

@@ -37,7 +37,7 @@ class LabelWorld:
         self.scene_of = np.zeros(b, np.int64)
         self.k = np.zeros(b, np.int64)
         self.decision = np.zeros(b, np.int64)
-        self.camera = Camera.default(b)
+        self.camera = Camera.default(b, distance=config.view_distance)
         self.rank = np.tile(np.arange(m), (b, 1))
         self.history = np.zeros((b, m, config.observation.frame_stack, SELF_DIM), np.float32)
         self.obs: Observation | None = None

@@ -140,17 +140,19 @@ def versions() -> dict:
 
 
 def evaluate(dataset, split: str, methods: list[tuple[str, str, str | None]], out_dir: str | None = None,
-             seed: int = 0, log=print, yaw: float = 0.0) -> dict:
+             seed: int = 0, log=print, yaw: float = 0.0, config_overrides: dict | None = None) -> dict:
     """Run every method on the split's scenes; returns the metrics.json content (and writes files).
 
     ``yaw`` turns the viewer's head by that many degrees (the authors' viewpoint is 0): how a placement
-    survives a viewpoint it was not tuned or trained for.
+    survives a viewpoint it was not tuned or trained for. ``config_overrides`` sets other environment
+    fields of every method's task the same way (e.g. ``pitch_range``, ``view_distance``: the unseen suite).
     """
     ids = split_indices(dataset, split)
     if not ids:
         raise RLLabelError(f"split {split!r} of {dataset.name} has no scenes")
     scenes = [dataset.scenes[i] for i in ids]
-    cfg = config_for(dataset, yaw_range=(float(yaw), float(yaw))) if yaw else config_for(dataset)
+    overrides = {**(config_overrides or {}), **({"yaw_range": (float(yaw), float(yaw))} if yaw else {})}
+    cfg = config_for(dataset, **overrides)
     out = Path(out_dir) if out_dir else None
     if out:
         if out.exists() and not out.is_dir():

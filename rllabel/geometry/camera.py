@@ -29,6 +29,16 @@ def head_rotation(yaw_deg, pitch_deg) -> np.ndarray:
     return np.stack([right, up, -fwd], axis=-1)
 
 
+def viewer_position(distance: float = 0.0) -> np.ndarray:
+    """[3] world position of a viewer ``distance`` m farther (negative: nearer) than the authors' camera,
+    moved along the authors' line of sight (yaw 0, pitch 45 degrees down), so that the point it looks at on
+    the ground stays where it is. 0 gives :data:`DEFAULT_POS` exactly."""
+    pos = np.array(DEFAULT_POS, float)
+    if distance:
+        pos = pos + float(distance) * head_rotation(0.0, 45.0)[:, 2]  # column 2 = back (away from the scene)
+    return pos
+
+
 @dataclass
 class Camera:
     """A batch of B cameras sharing one intrinsic (fovy, aspect)."""
@@ -42,10 +52,11 @@ class Camera:
     height: int = SCREEN_H
 
     @classmethod
-    def default(cls, batch: int = 1, yaw_deg=0.0, pitch_deg=45.0) -> "Camera":
-        """The authors' camera, optionally with the head turned per environment."""
+    def default(cls, batch: int = 1, yaw_deg=0.0, pitch_deg=45.0, distance: float = 0.0) -> "Camera":
+        """The authors' camera, optionally with the head turned per environment and the viewer moved
+        ``distance`` m farther along the line of sight (:func:`viewer_position`)."""
         rot = np.broadcast_to(head_rotation(yaw_deg, pitch_deg), (batch, 3, 3)).copy()
-        return cls(pos=np.tile(np.array(DEFAULT_POS), (batch, 1)), rot=rot)
+        return cls(pos=np.tile(viewer_position(distance), (batch, 1)), rot=rot)
 
     @property
     def aspect(self) -> float:
