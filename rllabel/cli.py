@@ -414,7 +414,7 @@ def build_parser() -> argparse.ArgumentParser:
     stats.add_argument("--json", action="store_true", help="print JSON (keys scenes, avg_max_objects, avg_speed, avg_distance)")
     stats.set_defaults(func=cmd_data_stats)
     dl = data_sub.add_parser("download", help="fetch the public data and the authors' policies (pinned, checksummed)")
-    dl.add_argument("group", nargs="?", default="all", choices=["nba", "stu", "all"])
+    dl.add_argument("group", nargs="?", default="all", choices=["nba", "stu", "eth", "all"])
     dl.add_argument("--dir", default=None, help="target folder (default ~/.cache/rllabel, where rllabel looks)")
     dl.add_argument("--from", dest="source", default=None, metavar="DIR",
                     help="install from a local copy (a data folder or a clone) instead of the network")

@@ -27,12 +27,13 @@ from pathlib import Path
 from rllabel.errors import DataError
 
 MANIFEST = Path(__file__).with_name("manifest.json")
-GROUPS = ("nba", "stu", "all")
+GROUPS = ("nba", "stu", "eth", "all")
 CHUNK = 1 << 16
 
 
 def manifest(group: str = "all") -> list[dict]:
-    """The manifest's entries for ``group`` ('nba': NBA files and the authors' NBA policies; 'stu'; 'all')."""
+    """The manifest's entries for ``group`` ('nba': NBA files and the authors' NBA policies; 'stu'; 'eth': the ETH
+    crowd of the unseen suite; 'all')."""
     if group not in GROUPS:
         raise DataError(f"unknown data set {group!r}; expected one of {', '.join(GROUPS)}")
     files = json.loads(MANIFEST.read_text())["files"]

@@ -29,8 +29,6 @@ from rllabel.errors import RLLabelError
 SUITES_DIR = Path(__file__).with_name("suites")
 PARTS = ("test", "val", "all")
 BUILDS = ("eth", "viewpoint", "density", "synthetic", "fold")
-SHIPPED = Path(__file__).resolve().parents[2] / "policies"
-"""Where ``policies/nba.pt`` and ``policies/stu.pt`` live: the ``rl`` of an entry without ``rl=CKPT``."""
 RIVALS = ("force", "authors")
 """The methods every other method is paired against on the win entries."""
 AUTHORS_PITCH = 45.0
@@ -317,7 +315,9 @@ def _renamed(src, entry: Entry, scored: list[int]):
 
 def _with_shipped(items: list[str], kind: str) -> str:
     """The method list of one entry: a bare ``rl`` is the shipped policy of the entry's kind."""
-    shipped = SHIPPED / ("stu.pt" if kind == "campus" else "nba.pt")
+    from rllabel.resources import shipped_policy
+
+    shipped = shipped_policy("stu" if kind == "campus" else "nba")
     return ",".join(f"rl={shipped}" if item == "rl" else item for item in items)
 
 

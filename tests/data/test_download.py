@@ -146,7 +146,8 @@ def test_the_real_manifest_matches_the_data_folder():
 
     root = require_real_data()
     entries = dl.manifest("all")
-    assert {e["dataset"] for e in entries} == {"nba", "stu"} and len(entries) == 16 + 22  # + the quarter's player files
+    assert {e["dataset"] for e in entries} == {"nba", "stu", "eth"}
+    assert len(entries) == 16 + 22 + 1  # + the quarter's player files + the ETH crowd (the unseen suite)
     for e in entries:
         p = root / e["path"]
         assert p.is_file() and p.stat().st_size == e["size"] and dl.sha256(p) == e["sha256"], e["path"]
