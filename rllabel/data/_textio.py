@@ -108,6 +108,18 @@ def parse_rows(
     return table
 
 
+def row_line(lines: Sequence[str], row: int, first_line_no: int = 1) -> int:
+    """The 1-based file line of data row ``row`` of :func:`parse_rows` (which skips blank lines), so that a
+    loader's check on the parsed table can name the line, as parse_rows' own errors do."""
+    count = -1
+    for k, line in enumerate(lines):
+        if line.strip():
+            count += 1
+            if count == row:
+                return first_line_no + k
+    raise IndexError(f"no data row {row}")
+
+
 def split_header(path: str | Path, text: str, expected: Sequence[str] | None = None) -> tuple[list[str], list[str]]:
     """Split ``text`` into its header fields and the data lines (CRLF tolerated).
 

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rllabel.data._textio import parse_rows, read_text
+from rllabel.data._textio import parse_rows, read_text, row_line
 from rllabel.data.trajectories import Trajectories
 from rllabel.errors import DataError
 
@@ -128,11 +128,17 @@ def load_ethucy_txt(path: str | Path) -> Trajectories:
     where it has a row; nothing is interpolated here (``scenes.resample`` does that when 25 Hz scenes are made).
 
     Raises:
-        DataError: Missing or empty file, rows that are not 4 numbers, non-finite values, frames that are not on a
-            regular grid, or a pedestrian with two rows for the same frame.
+        DataError: Missing or empty file, rows that are not 4 numbers, non-finite values, a negative frame number,
+            frames that are not on a regular grid, or a pedestrian with two rows for the same frame.
     """
     path = Path(path)
-    table = parse_rows(path, read_text(path).splitlines(), ("frame", "ped_id", "x", "y"), delimiter=None)
+    lines = read_text(path).splitlines()
+    table = parse_rows(path, lines, ("frame", "ped_id", "x", "y"), delimiter=None)
+    negative = np.flatnonzero(table[:, 0] < 0)
+    if len(negative):  # a video frame number is never negative: the row would start a phantom recording
+        r = int(negative[0])
+        raise DataError(f"{path}: line {row_line(lines, r)}: negative frame number {table[r, 0]:g} (video frames "
+                        "count from 0)")
     frames = np.unique(table[:, 0])
     step = float(np.diff(frames).min()) if len(frames) > 1 else 10.0
     index = (table[:, 0] - frames[0]) / step

@@ -180,3 +180,54 @@ def test_students_structure_errors(write):
         load_rl_label_students_csv(write("split.csv", "".join(lines[:3] + lines[5:] + lines[3:5])))
     with pytest.raises(DataError, match=r"start\.csv: line 6: start_time_s changes"):
         load_rl_label_students_csv(write("start.csv", text.replace("0.12,1,0.0", "0.16,1,0.0")))
+
+
+def test_ethucy_negative_frame_names_file_and_line(write):
+    """A row at a negative frame used to start a phantom recording (an extra scene, fewer objects on average)."""
+    lines = _ethucy_text(peds=2, frames=4).splitlines(keepends=True)
+    lines[2] = "-510.0\t1.0\t0.3\t8.1\n"
+    with pytest.raises(DataError, match=r"neg\.txt: line 3: negative frame number -510 "):
+        load_ethucy_txt(write("neg.txt", "".join(lines)))
+    with pytest.raises(DataError, match=r"gap\.txt: line 6: negative frame number -10 "):  # blank lines counted
+        load_ethucy_txt(write("gap.txt", "".join(lines[:2] + ["\n", "\n"] + lines[3:4] + ["-10\t9\t0\t0\n"])))
+
+
+def test_real_ethucy_file_with_one_negative_row_is_refused(ucy, tmp_path):
+    """uni_examples.txt loads as before; with one extra row at frame -510 it is refused (it used to load, with a
+    phantom recording that starts 510 frames early)."""
+    original = (ucy / "ethucy_meters" / "uni_examples.txt").read_text()
+    good = tmp_path / "uni_examples.txt"
+    good.write_text(original)
+    assert len(load_dataset(str(good)).scenes) > 0
+    lines = original.splitlines(keepends=True)
+    lines.insert(40, "-510.0\t1.0\t0.294651153476\t8.09056721029\n")
+    bad = tmp_path / "uni_bad.txt"
+    bad.write_text("".join(lines))
+    with pytest.raises(DataError, match=r"uni_bad\.txt: line 41: negative frame number -510 "):
+        load_dataset(str(bad))
+
+
+def test_any_negative_frame_in_any_row_is_refused(tmp_path):
+    """Property: whatever row (among blank lines too) holds whatever negative frame, the error names its line."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    rows = _ethucy_text(peds=3, frames=5).splitlines()
+
+    @settings(max_examples=200, deadline=None)
+    @given(row=st.integers(0, len(rows) - 1),
+           frame=st.one_of(st.floats(-1e9, -1e-6), st.integers(-10**6, -1).map(float)),
+           blanks=st.lists(st.booleans(), min_size=len(rows), max_size=len(rows)))
+    def check(row, frame, blanks):
+        edited = [f"{frame!r}\t{line.split(chr(9), 1)[1]}" if k == row else line for k, line in enumerate(rows)]
+        out, line_of_row = [], None
+        for k, (line, blank) in enumerate(zip(edited, blanks)):
+            out += [""] if blank else []
+            out.append(line)
+            line_of_row = len(out) if k == row else line_of_row
+        path = tmp_path / "p.txt"
+        path.write_text("\n".join(out) + "\n")
+        with pytest.raises(DataError, match=rf"p\.txt: line {line_of_row}: negative frame number"):
+            load_ethucy_txt(path)
+
+    check()
