@@ -19,7 +19,7 @@ import numpy as np
 from rllabel.data import load_dataset
 from rllabel.envs import config_for, split_indices
 from rllabel.envs.rollout import rollout
-from rllabel.evaluation.rollout import make_world
+from rllabel.envs.factory import make_world
 from rllabel.experiments.lookahead import LookaheadTeacher, lookahead_config
 
 

@@ -31,7 +31,7 @@ from rllabel.envs import config_for, split_indices
 from rllabel.envs.rollout import rollout
 from rllabel.evaluation.harness import make_policy, parse_methods
 from rllabel.evaluation.quick import run_quick
-from rllabel.evaluation.rollout import make_world
+from rllabel.envs.factory import make_world
 from rllabel.models.policy import actor_net
 from rllabel.training.ppo import faithful_config
 

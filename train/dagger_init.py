@@ -37,7 +37,7 @@ from rllabel.baselines.force import TUNED, ForceBaseline
 from rllabel.data.registry import load_dataset
 from rllabel.envs import config_for, split_indices
 from rllabel.envs.rollout import DecisionLog, TeacherStudent, discounted_returns, rollout
-from rllabel.evaluation.rollout import make_world
+from rllabel.envs.factory import make_world
 from rllabel.experiments.distill import fit
 from rllabel.models.authors import AuthorsPolicy, resolve_model
 from rllabel.models.policy import LearnedPolicy, ModelConfig, make_actor, make_critic, policy_state

@@ -17,7 +17,7 @@ import numpy as np
 from rllabel.data import load_dataset
 from rllabel.envs import config_for, split_indices
 from rllabel.evaluation.quick import run_quick
-from rllabel.evaluation.rollout import make_world
+from rllabel.envs.factory import make_world
 from rllabel.experiments.lookahead import LookaheadPolicy, TeacherConfig
 from rllabel.training.warm_start import _ZeroCorrection
 

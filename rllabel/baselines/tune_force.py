@@ -16,7 +16,7 @@ import numpy as np
 from rllabel.baselines.force import ForceBaseline, ForceWeights
 from rllabel.envs import config_for, split_indices
 from rllabel.evaluation.quick import run_quick
-from rllabel.evaluation.rollout import make_world
+from rllabel.envs.factory import make_world
 from rllabel.geometry.metrics import objective
 
 SPACE = {

@@ -16,10 +16,12 @@ import numpy as np
 
 from rllabel.envs.config import LabelEnvConfig
 from rllabel.envs.observations import SELF_DIM, build_observation, screen_extents
+from rllabel.envs.residual import residual_base
 from rllabel.envs.scene_bank import SceneBank
 from rllabel.envs.types import Observation, Samples, SceneView, StepResult
 from rllabel.geometry.camera import Camera, head_rotation
 from rllabel.geometry.crossings import crossing_counts
+from rllabel.geometry.metrics import path_steps
 from rllabel.geometry.occlusion import SceneState, covered_by_others, first_hits, project_state
 from rllabel.scene.sim import LabelPhysics, mocap_positions
 
@@ -43,10 +45,8 @@ class LabelWorld:
         self.obs: Observation | None = None
         self.last: Samples | None = None
         self.force = None
-        if config.residual_force:
-            from rllabel.baselines.force import TUNED, ForceBaseline
-
-            self.force = ForceBaseline(config, TUNED[config.residual_force])
+        if config.residual_force:  # the base policy is injected (rllabel.baselines registers it): see residual.py
+            self.force = residual_base(config)
             self.force_v_des = np.zeros((b, m, 2))
             self.force_action = np.zeros((b, m, 2))
         self._num_controlled = config.num_controlled
@@ -254,10 +254,8 @@ class LabelWorld:
             obj = np.concatenate([start[0][:, None], pos], 1)
             lab = obj + offset_path
             seen = np.concatenate([start[2][:, None], pres], 1)
-            both = seen[:, 1:] & seen[:, :-1]
-            extra = (np.linalg.norm(np.diff(lab, axis=1), axis=-1) -
-                     np.linalg.norm(np.diff(obj, axis=1), axis=-1))
-            r_move = r_move - rw.label_path_penalty * np.where(both, extra, 0.0).sum(1)
+            lab_step, obj_step = path_steps(lab, obj, seen, axis=1)
+            r_move = r_move - rw.label_path_penalty * (lab_step - obj_step).sum(1)
         ctrl = controlled.astype(float)
         result = StepResult(
             reward_occlusion=r_occ.sum(1) * ctrl, reward_crossing=r_int.sum(1) * ctrl, reward_movement=r_move * ctrl,

@@ -21,8 +21,9 @@ import numpy as np
 
 from rllabel._util import plain
 from rllabel.envs import config_for, split_indices
+from rllabel.envs.factory import make_world
 from rllabel.errors import RLLabelError
-from rllabel.evaluation.rollout import Recording, make_world, record
+from rllabel.evaluation.rollout import Recording, record
 from rllabel.geometry.camera import Camera
 from rllabel.geometry.metrics import METRICS, pool, scene_metrics
 from rllabel.profiles import NBA, profile

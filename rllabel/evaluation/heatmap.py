@@ -15,7 +15,7 @@ import torch
 
 from rllabel.envs.rollout import rollout
 from rllabel.errors import RLLabelError
-from rllabel.evaluation.rollout import make_world
+from rllabel.envs.factory import make_world
 from rllabel.models.policy import CriticNet, ModelConfig, load_checkpoint, load_policy
 
 

@@ -11,6 +11,7 @@ import numpy as np
 
 from rllabel.envs.rollout import Step, rollout
 from rllabel.envs.world import LabelWorld
+from rllabel.geometry.metrics import path_steps
 from rllabel.geometry.occlusion import distinct_count
 
 
@@ -42,9 +43,9 @@ def run_quick(world: LabelWorld, policy, scene_ids: np.ndarray) -> dict:
             lab = np.concatenate([prev_lab[:, None], lab], 1)
             obj = np.concatenate([prev_obj[:, None], obj], 1)
             pres = np.concatenate([prev_pres[:, None], pres], 1)
-        both = pres[:, 1:] & pres[:, :-1]
-        lab_path[:] += (np.linalg.norm(np.diff(lab, axis=1), axis=-1) * both).sum(1)
-        obj_path[:] += (np.linalg.norm(np.diff(obj, axis=1), axis=-1) * both).sum(1)
+        lab_step, obj_step = path_steps(lab, obj, pres, axis=1)
+        lab_path[:] += lab_step.sum(1)
+        obj_path[:] += obj_step.sum(1)
         seen[:] |= s.present.any(1)
         prev_lab, prev_obj, prev_pres = s.label_pos[:, -1, :, :2], s.object_pos[:, -1], s.present[:, -1]
 

@@ -11,8 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rllabel.envs.config import LabelEnvConfig
-from rllabel.envs.scene_bank import make_bank
+from rllabel.envs.factory import make_world  # noqa: F401 - its home is the task; imported from here before
 from rllabel.envs.rollout import Step, rollout
 from rllabel.envs.world import LabelWorld
 
@@ -33,13 +32,6 @@ class Recording:
     cam_rot: np.ndarray
     observations: dict = field(default_factory=dict)
     """Per decision, for learned methods: 'own' [B, D, M, F], 'neighbours', 'neighbour_mask', 'agent_mask'."""
-
-
-def make_world(scenes, kind: str, config: LabelEnvConfig, seed: int = 0, num_slots: int | None = None) -> LabelWorld:
-    lay = config.layout
-    bank = make_bank(scenes, lay.physics_dt, config.physics_steps_per_decision, config.physics_steps_per_row,
-                     config.interpolate_objects, num_slots)
-    return LabelWorld(bank, kind, config, num_envs=len(scenes), seed=seed)
 
 
 def record(world: LabelWorld, policy, keep_observations: bool = False) -> Recording:

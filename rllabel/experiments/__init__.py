@@ -12,8 +12,9 @@ checks). What lives here plugs into the core through its registries when this pa
   the pre-PPO step behind ``rllabel train --teacher-passes N``.
 
 Their measured results are in docs/experiments.md. (The residual variant still lives in ``rllabel.envs.world``
-as a configuration field, off by default: the shipped policies use it until direct policies replace them. The
-counterfactual advantages and the asymmetric critic were retired, their ablations having shown no gain.)
+as a configuration field, off by default, its base policy registered by ``rllabel.baselines`` in
+``rllabel.envs.residual``. The counterfactual advantages and the asymmetric critic were retired, their
+ablations having shown no gain.)
 """
 
 from __future__ import annotations

@@ -20,12 +20,13 @@ import torch
 
 from rllabel.envs import split_indices
 from rllabel.envs.config import DECISION_PERIOD
+from rllabel.envs.factory import make_world
 from rllabel.envs.rollout import DecisionLog, TeacherStudent, discounted_returns, rollout
 from rllabel.errors import RLLabelError
-from rllabel.evaluation.rollout import make_world
 from rllabel.experiments.lookahead import LookaheadTeacher, TeacherConfig
 from rllabel.models.policy import LearnedPolicy, policy_state
 from rllabel.training.config import TrainConfig
+from rllabel.training.imitation import fit_actor_critic
 from rllabel.training.ppo import BEST_FILE, atomic_save, policy_env, validation_score
 
 
@@ -73,26 +74,8 @@ class _Planner:
 
 def fit(actor, critic, data: dict, updates: int, batch: int = 1024, lr: float = 1e-3, seed: int = 0) -> dict:
     """Regress the actor's deterministic action on the teacher's corrections, the critic on the returns."""
-    actor_net, critic_net = actor.module[0].module, critic.module
-    params = list(actor_net.parameters()) + list(critic_net.parameters())
-    opt = torch.optim.Adam(params, lr=lr)
-    n = data["own"].shape[0]
-    target = data["target"].clamp(-0.97, 0.97)
-    ret = data["return"][:, None]
-    ret_scale = float(ret.abs().mean()) + 1e-6
-    gen = torch.Generator().manual_seed(seed)
-    bc = vl = torch.zeros(())
-    for _ in range(updates):
-        idx = torch.randint(0, n, (min(batch, n),), generator=gen)
-        loc, _ = actor_net(data["own"][idx], data["neighbours"][idx], data["neighbour_mask"][idx])
-        bc = ((actor_net.mean_action(loc) - target[idx]) ** 2).mean()
-        v = critic_net(data["own"][idx], data["neighbours"][idx], data["neighbour_mask"][idx])
-        vl = (((v - ret[idx]) / ret_scale) ** 2).mean()
-        opt.zero_grad()
-        (bc + vl).backward()
-        torch.nn.utils.clip_grad_norm_(params, 1.0)
-        opt.step()
-    return {"bc_mse": float(bc.detach()), "value_mse": float(vl.detach()), "samples": n}
+    stats = fit_actor_critic(actor, critic, data, data["target"], updates, batch, lr, seed)
+    return {"bc_mse": stats.get("bc_mse", 0.0), "value_mse": stats.get("value_mse", 0.0), "samples": data["own"].shape[0]}
 
 
 def distill(dataset, actor, critic, env_cfg, teacher_cfg: TeacherConfig, passes: int, updates: int,

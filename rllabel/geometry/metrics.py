@@ -51,6 +51,29 @@ AREA_GRID = 8
 UNOCCLUDED_AREA = 0.02
 
 
+def path_steps(label_xy: np.ndarray, object_xy: np.ndarray, present: np.ndarray, axis: int = 0):
+    """Per-sample step lengths of each label and of its object along ``axis`` (the DIST metric's paths).
+
+    A step counts only where the label's object is present at both of its samples, so a label that leaves
+    and re-enters is not charged for the jump. DIST's extra path of a label is the sum of its label steps
+    minus the sum of its object steps; the metric, the in-loop quick metrics and the reward's
+    ``label_path_penalty`` all take their steps from here so that they price exactly the same path.
+
+    Args:
+        label_xy, object_xy: [..., T, ..., 2] ground positions, ``axis`` indexing the samples.
+        present: the same shape without the last axis.
+
+    Returns:
+        (label steps, object steps), each shaped like ``present`` with ``axis`` one shorter; 0 where not counted.
+    """
+    axis = axis % present.ndim  # a position axis counted from the end would miss the trailing (x, y) axis
+    n = present.shape[axis]
+    both = np.take(present, np.arange(1, n), axis) & np.take(present, np.arange(n - 1), axis)
+    lab = np.linalg.norm(np.diff(label_xy, axis=axis), axis=-1) * both
+    obj = np.linalg.norm(np.diff(object_xy, axis=axis), axis=-1) * both
+    return lab, obj
+
+
 def _chunks(n: int, size: int):
     for s in range(0, n, size):
         yield slice(s, min(n, s + size))
@@ -156,9 +179,7 @@ def scene_metrics(cam1: Camera, object_pos: np.ndarray, present: np.ndarray, off
     pres = present
     frames = int(pres.sum())
     # Paths: consecutive present samples of the same label.
-    both = pres[1:] & pres[:-1]
-    lab_step = np.linalg.norm(np.diff(label_pos[..., :2], axis=0), axis=-1) * both
-    obj_step = np.linalg.norm(np.diff(object_pos, axis=0), axis=-1) * both
+    lab_step, obj_step = path_steps(label_pos[..., :2], object_pos, pres)
     ever = pres.any(0)
     extra = (lab_step.sum(0) - obj_step.sum(0))[ever]
     # Jitter: screen acceleration where the label is present at t-1, t, t+1.

@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from rllabel.runtime.dynamics import impulse_force
+from rllabel.scene.dynamics import impulse_force
 from rllabel.scene.build import PARKED_Z, build_scene
 from rllabel.scene.layout import Layout
 

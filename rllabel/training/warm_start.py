@@ -17,8 +17,9 @@ from rllabel.baselines.force import TUNED, ForceBaseline
 from rllabel.envs import split_indices
 from rllabel.envs.config import DECISION_PERIOD
 from rllabel.envs.rollout import DecisionLog, discounted_returns, rollout
-from rllabel.evaluation.rollout import make_world
+from rllabel.envs.factory import make_world
 from rllabel.profiles import profile
+from rllabel.training.imitation import fit_actor_critic
 
 
 def collect_force_demos(dataset, env_cfg, gamma: float, repeats: int = 1, seed: int = 0):
@@ -68,39 +69,12 @@ def warm_start(dataset, actor, critic, env_cfg, gamma: float, updates: int, batc
     """Behaviour cloning of the force baseline (actor) and return regression (critic), in place."""
     t0 = time.perf_counter()
     demos = collect_force_demos(dataset, env_cfg, gamma, seed=seed)
-    n = demos["own"].shape[0]
-    actor_net = actor.module[0].module  # TensorDictModule -> ActorNet
-    critic_net = critic.module
-    params = list(actor_net.parameters()) + list(critic_net.parameters())
-    opt = torch.optim.Adam(params, lr=lr)
-    target = demos["action"].clamp(-0.97, 0.97)
-    ret = demos["return"][:, None]
-    ret_scale = float(ret.abs().mean()) + 1e-6
-    gen = torch.Generator().manual_seed(seed)
-    last = {}
-    done = 0
+    progress: dict = {}
+    summary = {"samples": demos["own"].shape[0]}
     try:
-        done = _fit(actor_net, critic_net, opt, params, demos, target, ret, ret_scale, gen, n, batch, updates, last, log)
+        fit_actor_critic(actor, critic, demos, demos["action"], updates, batch, lr, seed, log, progress, "warm start")
     except KeyboardInterrupt:  # the caller saves the weights so far; the finished updates are counted
-        done = last.get("_updates", 0)
-        last.pop("_updates", None)
-        return {"samples": n, "updates": done, "wall_s": time.perf_counter() - t0, "interrupted": True, **last}
-    last.pop("_updates", None)
-    return {"samples": n, "updates": done, "wall_s": time.perf_counter() - t0, **last}
-
-
-def _fit(actor_net, critic_net, opt, params, demos, target, ret, ret_scale, gen, n, batch, updates, last, log) -> int:
-    for u in range(updates):
-        idx = torch.randint(0, n, (min(batch, n),), generator=gen)
-        loc, _ = actor_net(demos["own"][idx], demos["neighbours"][idx], demos["neighbour_mask"][idx])
-        bc = ((actor_net.mean_action(loc) - target[idx]) ** 2).mean()
-        v = critic_net(demos["own"][idx], demos["neighbours"][idx], demos["neighbour_mask"][idx])
-        vl = (((v - ret[idx]) / ret_scale) ** 2).mean()
-        opt.zero_grad()
-        (bc + vl).backward()
-        torch.nn.utils.clip_grad_norm_(params, 1.0)
-        opt.step()
-        last.update({"bc_mse": float(bc.detach()), "value_mse": float(vl.detach()), "_updates": u + 1})
-        if (u + 1) % max(1, updates // 5) == 0:
-            log(f"warm start {u + 1}/{updates}: action MSE {last['bc_mse']:.4f}, value MSE (scaled) {last['value_mse']:.4f}")
-    return updates
+        done = progress.pop("updates", 0)
+        return {**summary, "updates": done, "wall_s": time.perf_counter() - t0, "interrupted": True, **progress}
+    progress.pop("updates", None)
+    return {**summary, "updates": updates, "wall_s": time.perf_counter() - t0, **progress}

@@ -180,7 +180,8 @@ def run_live(dataset, scene: int | None = None, methods: str = "no,force") -> Pl
     """Run ``methods`` (the harness's syntax: no, force-published, force, rl=CKPT, NAME=rl:CKPT) on one scene now."""
     from rllabel.envs import config_for, split_indices
     from rllabel.evaluation.harness import make_policy, parse_methods
-    from rllabel.evaluation.rollout import make_world, record
+    from rllabel.envs.factory import make_world
+    from rllabel.evaluation.rollout import record
 
     if scene is None:
         test = split_indices(dataset, "test")

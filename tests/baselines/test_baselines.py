@@ -10,7 +10,8 @@ from rllabel.baselines.no_management import NoManagement
 from rllabel.data.trajectories import Trajectories
 from rllabel.envs.config import env_config
 from rllabel.evaluation.quick import run_quick
-from rllabel.evaluation.rollout import make_world, record
+from rllabel.envs.factory import make_world
+from rllabel.evaluation.rollout import record
 
 CFG = env_config("nba")
 

@@ -10,7 +10,7 @@ import pytest
 from rllabel.data import load_dataset
 from rllabel.data.augment import augment_train_split, mirrored, reversed_in_time
 from rllabel.errors import RLLabelError
-from rllabel.evaluation.rollout import make_world
+from rllabel.envs.factory import make_world
 from rllabel.envs.config import env_config
 
 

@@ -13,7 +13,7 @@ from rllabel.data.trajectories import Trajectories
 from rllabel.envs.config import env_config
 from rllabel.envs.label_env import REWARD_TERMS, LabelPlacementEnv
 from rllabel.errors import RLLabelError
-from rllabel.evaluation.rollout import make_world
+from rllabel.envs.factory import make_world
 from tests.conftest import enter_leave_scene, line_scene
 
 
@@ -223,7 +223,7 @@ def test_observation_features_of_a_simple_scene():
 def test_residual_variant_with_zero_correction_is_the_force_baseline():
     from rllabel.baselines.force import TUNED, ForceBaseline
     from rllabel.evaluation.quick import run_quick
-    from rllabel.evaluation.rollout import make_world
+    from rllabel.envs.factory import make_world
 
     scenes = [line_scene(4, spacing=0.8, seed=s) for s in range(2)]
 

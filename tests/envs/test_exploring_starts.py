@@ -8,7 +8,7 @@ import numpy as np
 
 from rllabel.data.registry import load_dataset
 from rllabel.envs import config_for
-from rllabel.evaluation.rollout import make_world
+from rllabel.envs.factory import make_world
 from rllabel.training.ppo import faithful_config
 
 

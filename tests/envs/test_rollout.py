@@ -12,7 +12,7 @@ from rllabel.baselines.force_published import ForcePublished
 from rllabel.baselines.no_management import NoManagement
 from rllabel.envs.config import env_config
 from rllabel.envs.rollout import DecisionLog, FirstThenStill, TeacherStudent, rollout
-from rllabel.evaluation.rollout import make_world
+from rllabel.envs.factory import make_world
 from tests.conftest import line_scene
 
 CFG = env_config("nba")

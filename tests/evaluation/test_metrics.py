@@ -9,9 +9,10 @@ from rllabel.baselines.force_published import ForcePublished
 from rllabel.baselines.no_management import NoManagement
 from rllabel.envs.config import env_config
 from rllabel.evaluation.quick import run_quick
-from rllabel.evaluation.rollout import make_world, record
+from rllabel.envs.factory import make_world
+from rllabel.evaluation.rollout import record
 from rllabel.geometry.camera import Camera
-from rllabel.geometry.metrics import pool, scene_metrics, t_interval
+from rllabel.geometry.metrics import path_steps, pool, scene_metrics, t_interval
 from rllabel.scene.layout import Layout
 from tests.conftest import line_scene
 
@@ -93,3 +94,46 @@ def test_quick_metrics_equal_the_full_harness():
             assert quick["OCC"][k] == pytest.approx(full["OCC"], abs=1e-9)
             assert quick["INT"][k] == pytest.approx(full["INT"], abs=1e-9)
             assert quick["DIST_m"][k] == pytest.approx(full["DIST_m"], abs=1e-6)
+
+
+def _random_paths(rng, shape):
+    """Random label and object ground paths [..., 2] with objects that leave and come back."""
+    obj = np.cumsum(rng.normal(0, 0.05, shape + (2,)), axis=-3 if len(shape) == 3 else 0)
+    lab = obj + rng.uniform(-1.2, 1.2, shape + (2,))
+    pres = rng.random(shape) > 0.2
+    return lab, obj, pres
+
+
+def test_dist_paths_equal_the_metric_as_it_was_computed():
+    """The metric's own extra path per label, bit for bit as scene_metrics computed it before path_steps."""
+    lab, obj, pres = _random_paths(np.random.default_rng(1), (200, 7))
+    both = pres[1:] & pres[:-1]
+    old_lab = np.linalg.norm(np.diff(lab, axis=0), axis=-1) * both
+    old_obj = np.linalg.norm(np.diff(obj, axis=0), axis=-1) * both
+    new_lab, new_obj = path_steps(lab, obj, pres)
+    np.testing.assert_array_equal(new_lab, old_lab)
+    np.testing.assert_array_equal(new_obj, old_obj)
+    ever = pres.any(0)
+    np.testing.assert_array_equal((new_lab.sum(0) - new_obj.sum(0))[ever], (old_lab.sum(0) - old_obj.sum(0))[ever])
+    assert (new_lab[~both] == 0).all() and (new_lab[both] > 0).all()  # a jump over an absence is not charged
+
+
+def test_dist_paths_equal_the_quick_metrics_and_the_reward_as_they_were_computed():
+    """Batched over environments along axis 1: the in-loop sums and the reward's label_path_penalty term."""
+    lab, obj, pres = _random_paths(np.random.default_rng(2), (3, 6, 5))  # [B, S+1, M]
+    both = pres[:, 1:] & pres[:, :-1]
+    new_lab, new_obj = path_steps(lab, obj, pres, axis=1)
+    np.testing.assert_array_equal(new_lab.sum(1), (np.linalg.norm(np.diff(lab, axis=1), axis=-1) * both).sum(1))
+    np.testing.assert_array_equal(new_obj.sum(1), (np.linalg.norm(np.diff(obj, axis=1), axis=-1) * both).sum(1))
+    extra = np.linalg.norm(np.diff(lab, axis=1), axis=-1) - np.linalg.norm(np.diff(obj, axis=1), axis=-1)
+    np.testing.assert_array_equal((new_lab - new_obj).sum(1), np.where(both, extra, 0.0).sum(1))
+    np.testing.assert_array_equal(path_steps(lab, obj, pres, axis=-2)[0], new_lab)  # axis counted from the end
+
+
+def test_dist_of_a_hand_computed_path():
+    """A label moving 1 m sideways while its object stands still: +1 m; the object's absence breaks the path."""
+    obj = np.zeros((4, 1, 2))
+    lab = np.array([[[0.0, 0.0]], [[0.5, 0.0]], [[1.0, 0.0]], [[3.0, 0.0]]])
+    pres = np.array([[True], [True], [True], [False]])
+    l_steps, o_steps = path_steps(lab, obj, pres)
+    assert l_steps[:, 0].tolist() == [0.5, 0.5, 0.0] and o_steps.sum() == 0.0

@@ -71,7 +71,8 @@ def test_shipped_policy_exports_and_runs_in_the_runtime(tmp_path, name):
     """``rllabel export`` of the shipped file, then ``LabelPlacer`` replays 5 s of scene 0 within 1 mm
     of the environment (the observation it was trained with, overlap feature included, travels in the file)."""
     require_real_data(DATA_FOLDER[name])
-    from rllabel.evaluation.rollout import make_world, record
+    from rllabel.envs.factory import make_world
+    from rllabel.evaluation.rollout import record
     from rllabel.export import export_onnx
     from rllabel.models.policy import load_policy
     from rllabel.runtime import LabelPlacer

@@ -31,7 +31,8 @@ def nba_rollout(tiny_ckpt):
     """The MuJoCo environment's recording of the tiny policy on the NBA test scene 0 (the whole 15 s)."""
     from rllabel.data import load_dataset
     from rllabel.envs import config_for
-    from rllabel.evaluation.rollout import make_world, record
+    from rllabel.envs.factory import make_world
+    from rllabel.evaluation.rollout import record
     from rllabel.models.policy import load_policy
 
     ds = load_dataset("nba")  # falls back to the synthetic court (with a notice) where the data is missing

@@ -43,7 +43,8 @@ def test_campus_scene_with_objects_entering_and_leaving(tiny_ckpt, tmp_path):
     """Pedestrians appear and vanish (more objects than slots: slots are reused) and labels still match."""
     from rllabel.data.synthetic import synthetic_campus
     from rllabel.envs.config import env_config
-    from rllabel.evaluation.rollout import make_world, record
+    from rllabel.envs.factory import make_world
+    from rllabel.evaluation.rollout import record
     from rllabel.export import export_onnx
     from rllabel.models.policy import load_policy
 
@@ -68,7 +69,8 @@ def test_overlap_feature_travels_to_the_runtime(tmp_path):
 
     from rllabel.data import load_dataset
     from rllabel.envs import config_for
-    from rllabel.evaluation.rollout import make_world, record
+    from rllabel.envs.factory import make_world
+    from rllabel.evaluation.rollout import record
     from rllabel.export import export_onnx
     from rllabel.models.policy import load_policy, make_actor, policy_state
 

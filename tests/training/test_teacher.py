@@ -11,7 +11,7 @@ import torch
 from rllabel.envs.config import env_config
 from rllabel.errors import RLLabelError
 from rllabel.evaluation.quick import run_quick
-from rllabel.evaluation.rollout import make_world
+from rllabel.envs.factory import make_world
 from rllabel.experiments.lookahead import LookaheadPolicy, LookaheadTeacher, TeacherConfig
 from rllabel.models.policy import load_policy
 from rllabel.training.ppo import train

@@ -15,7 +15,7 @@ import torch
 from rllabel.data.registry import Dataset
 from rllabel.envs.config import env_config
 from rllabel.evaluation.quick import run_quick
-from rllabel.evaluation.rollout import make_world
+from rllabel.envs.factory import make_world
 from rllabel.models.policy import ModelConfig, load_policy
 from rllabel.training.config import train_config
 from rllabel.training.ppo import train
@@ -275,19 +275,19 @@ def test_checkpoints_of_the_retired_asymmetric_critic_are_refused_clearly(tmp_pa
 def test_ctrl_c_during_the_warm_start_is_checkpointed_and_resumed(tmp_path, monkeypatch):
     import rllabel.training.warm_start as ws
 
-    real = ws._fit
+    real = ws.fit_actor_critic
 
-    def interrupted(actor_net, critic_net, opt, params, demos, target, ret, ret_scale, gen, n, batch, updates, last, log):
-        real(actor_net, critic_net, opt, params, demos, target, ret, ret_scale, gen, n, batch, 3, last, log)
+    def interrupted(actor, critic, data, target, updates, *args):
+        real(actor, critic, data, target, 3, *args)
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(ws, "_fit", interrupted)
+    monkeypatch.setattr(ws, "fit_actor_critic", interrupted)
     cfg = _tiny(warm_start_steps=10)
     with pytest.raises(KeyboardInterrupt):
         train(crowd(), cfg, tmp_path, progress=False, tensorboard=False, log=lambda s: None)
     saved = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
     assert saved["warm_start_done"] == 3 and saved["step"] == 0
-    monkeypatch.setattr(ws, "_fit", real)
+    monkeypatch.setattr(ws, "fit_actor_critic", real)
     lines = []
     summary = train(crowd(), cfg, tmp_path, resume=True, progress=False, tensorboard=False, log=lines.append)
     assert any("continuing the warm start after update 3 of 10" in s for s in lines)
