@@ -7,8 +7,10 @@ its sha256. Files go into a user data folder (default :func:`default_dir`, a per
 
 A transfer writes ``<file>.part`` next to its destination and resumes it with an HTTP range request when
 run again; only a file whose size and sha256 match is renamed into place, so a loader never reads a partial
-or corrupt file. ``--from DIR`` installs from a local copy (a data folder with the same layout, or any
-folder holding files of the same names, such as a clone), for machines without network.
+or corrupt file. ``--from DIR`` installs from a local copy (a data folder with the same layout, a clone of
+the repository a file comes from, or a folder holding the files by name), for machines without network; it
+looks only where those layouts put each file, in DIR and its immediate subfolders, so a wrong DIR (even ``/``)
+is refused at once instead of being walked.
 """
 
 from __future__ import annotations
@@ -19,8 +21,10 @@ import json
 import os
 import shutil
 import socket
+import stat
 import sys
 import urllib.error
+import urllib.parse
 import urllib.request
 from pathlib import Path
 
@@ -112,17 +116,87 @@ def _install(part: Path, dest: Path, entry: dict, source: str) -> None:
     os.replace(part, dest)
 
 
-def _find_local(entry: dict, source: Path) -> Path | None:
-    """The entry's file in a local copy: at the same relative path, else any file of the same name and size."""
-    same = source / entry["path"]
-    if same.is_file():
-        return same
-    name = Path(entry["path"]).name
-    # Splines match by size among all .vsp files: an OpenTraj clone names each one annotation.vsp.
-    for p in source.rglob("*.vsp" if name.endswith(".vsp") else name):
-        if p.is_file() and p.stat().st_size == entry["size"]:
-            return p
+SUBFOLDER_LIMIT = 200
+"""How many immediate subfolders of ``--from`` are looked into (a folder of clones has a handful)."""
+
+
+def _upstream_path(entry: dict) -> str | None:
+    """The file's path inside its public repository, from the manifest's raw URL (owner/repo/commit/PATH)."""
+    url = urllib.parse.urlsplit(entry.get("url", ""))
+    parts = url.path.strip("/").split("/")
+    if url.netloc != "raw.githubusercontent.com" or len(parts) < 4:
+        return None
+    return urllib.parse.unquote("/".join(parts[3:]))
+
+
+def _roots(source: Path) -> list[Path]:
+    """``source`` and its immediate subfolders (a folder holding several clones or data folders), bounded."""
+    roots = [source]
+    try:
+        with os.scandir(source) as it:
+            for d in it:
+                if len(roots) > SUBFOLDER_LIMIT:
+                    break
+                try:
+                    if d.is_dir() and not d.name.startswith("."):
+                        roots.append(Path(d.path))
+                except OSError:
+                    continue
+    except OSError as err:
+        raise DataError(f"--from {source} cannot be read ({err.strerror or err})") from None
+    return roots
+
+
+def _find_local(entry: dict, roots: list[Path]) -> Path | None:
+    """The entry's file in a local copy, looked for only where it can be (never a walk of the whole tree).
+
+    In each root (the ``--from`` folder and its immediate subfolders): the data-folder layout
+    (``nba/...``, ``ucy/...``), the upstream repository's own layout (a clone of RL-Label or OpenTraj), and the
+    bare file name (a flat folder of downloads); a spline file also matches any ``.vsp`` of the same size in
+    those folders, as an OpenTraj clone names each one annotation.vsp.
+    """
+    rel = [entry["path"], _upstream_path(entry), Path(entry["path"]).name]
+    for root in roots:
+        for r in filter(None, rel):
+            size = _size(root / r)
+            if size is not None and (r == entry["path"] or size == entry["size"]):
+                return root / r
+    if entry["path"].endswith(".vsp"):
+        folders = [root / d for root in roots for d in (Path(entry["path"]).parent, Path(rel[1] or ".").parent, ".")]
+        for folder in dict.fromkeys(folders):
+            try:
+                names = sorted(n for n in os.listdir(folder) if n.lower().endswith(".vsp"))
+            except OSError:  # not there, not a folder, or not readable: nothing to find in it
+                continue
+            for n in names:
+                if _size(folder / n) == entry["size"]:
+                    return folder / n
     return None
+
+
+def _size(path: Path) -> int | None:
+    """The size of a regular file, None for anything else (missing, a folder, unreadable)."""
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    return st.st_size if stat.S_ISREG(st.st_mode) else None
+
+
+def _locate_all(entries: list[dict], source: Path) -> dict:
+    """Each entry's local file; a folder that holds none or only some of them is refused at once, in one line."""
+    roots = _roots(source)
+    found = {e["path"]: _find_local(e, roots) for e in entries}
+    if not any(found.values()):
+        raise DataError(f"--from {source} holds none of the {len(entries)} files to install: give a data folder "
+                        f"(with {entries[0]['path'].split('/')[0]}/...), a clone of the files' repository or a "
+                        "folder of the downloaded files (looked in it and its immediate subfolders)")
+    missing = [path for path, f in found.items() if f is None]
+    if missing:  # refused before anything is copied, so a half-matching folder installs nothing
+        more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
+        raise DataError(f"{missing[0]}{more} is not in {source} (no file of that name and size); nothing was "
+                        "installed")
+    return found
 
 
 def download(group: str = "all", target: str | Path | None = None, source: str | Path | None = None,
@@ -137,16 +211,15 @@ def download(group: str = "all", target: str | Path | None = None, source: str |
     src = Path(source).expanduser() if source else None
     if src is not None and not src.is_dir():
         raise DataError(f"--from {source} is not a folder")
-    installed, present = [], []
+    installed, present, todo = [], [], []
     for entry in manifest(group):
+        (present if _verified(target / entry["path"], entry) else todo).append(entry)
+    present = [e["path"] for e in present]
+    local = _locate_all(todo, src) if src is not None and todo else {}
+    for entry in todo:
         dest = target / entry["path"]
-        if _verified(dest, entry):
-            present.append(entry["path"])
-            continue
         if src is not None:
-            found = _find_local(entry, src)
-            if found is None:
-                raise DataError(f"{entry['path']} is not in {src} (no file of that name and size)")
+            found = local[entry["path"]]
             dest.parent.mkdir(parents=True, exist_ok=True)
             part = dest.with_name(dest.name + ".part")
             shutil.copyfile(found, part)

@@ -151,3 +151,58 @@ def test_the_real_manifest_matches_the_data_folder():
     for e in entries:
         p = root / e["path"]
         assert p.is_file() and p.stat().st_size == e["size"] and dl.sha256(p) == e["sha256"], e["path"]
+
+
+def test_from_the_file_system_root_is_refused_within_a_second(tmp_path, capsys):
+    """``--from /`` used to walk the whole file system (still running after a minute); it looks only where
+    the manifest's files can be and says so in one line."""
+    t0 = time.perf_counter()
+    with pytest.raises(DataError, match=r"^--from / holds none of the \d+ files to install"):
+        dl.download("all", tmp_path / "dest", "/", log=lambda s: None)
+    assert time.perf_counter() - t0 < 1.0
+    from rllabel.cli import main
+
+    assert main(["data", "download", "--from", "/", "--dir", str(tmp_path / "dest")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("rllabel: error: --from / holds none"), err
+    assert not (tmp_path / "dest").exists()
+
+
+def test_a_huge_tree_without_manifest_files_at_its_top_is_refused_quickly(mirror, tmp_path):
+    """A file buried deep in a big tree is not looked for: the refusal costs a few look-ups, not a walk."""
+    big = tmp_path / "big"
+    for i in range(60):
+        deep = big.joinpath(f"d{i}", *[f"level{k}" for k in range(6)])
+        deep.mkdir(parents=True)
+        for j in range(20):
+            (deep / f"f{j}.txt").write_text("x")
+    (big / "d7" / "level0" / "level1" / "scene.csv").write_bytes(PAYLOAD)
+    t0 = time.perf_counter()
+    with pytest.raises(DataError, match=r"holds none of the 2 files"):
+        dl.download("nba", tmp_path / "dest", big, log=lambda s: None)
+    assert time.perf_counter() - t0 < 1.0 and not (tmp_path / "dest").exists()
+
+
+def test_from_finds_data_folder_clone_and_flat_layouts_and_refuses_a_partial_one(monkeypatch, tmp_path):
+    """The layouts ``--from`` reads: the data folder's, the upstream repository's (from the manifest URL,
+    also one folder down, as in a folder of clones) and a flat folder of the files."""
+    raw = "https://raw.githubusercontent.com/owner/repo/0123abc"
+    entries = [{"dataset": "nba", "path": "nba/scene.csv", "url": raw + "/Assets/Stream%20ing/scene.csv",
+                "size": len(PAYLOAD), "sha256": hashlib.sha256(PAYLOAD).hexdigest()},
+               {"dataset": "nba", "path": "ucy/original_vsp/a.vsp", "url": raw + "/datasets/UCY/a/annotation.vsp",
+                "size": len(PAYLOAD) - 1, "sha256": hashlib.sha256(PAYLOAD[1:]).hexdigest()}]
+    monkeypatch.setattr(dl, "manifest", lambda group="all": entries)
+    layouts = {"data": {"nba/scene.csv": PAYLOAD, "ucy/original_vsp/a.vsp": PAYLOAD[1:]},
+               "clones": {"repo/Assets/Stream ing/scene.csv": PAYLOAD, "OpenTraj/datasets/UCY/a/annotation.vsp":
+                          PAYLOAD[1:]},
+               "flat": {"scene.csv": PAYLOAD, "renamed.vsp": PAYLOAD[1:]}}
+    for name, files in layouts.items():
+        for rel, body in files.items():
+            (tmp_path / name / rel).parent.mkdir(parents=True, exist_ok=True)
+            (tmp_path / name / rel).write_bytes(body)
+        res = dl.download("nba", tmp_path / f"dest-{name}", tmp_path / name, log=lambda s: None)
+        assert sorted(res["installed"]) == ["nba/scene.csv", "ucy/original_vsp/a.vsp"], name
+    (tmp_path / "flat" / "renamed.vsp").unlink()
+    with pytest.raises(DataError, match=r"^ucy/original_vsp/a\.vsp is not in .*flat .*nothing was installed"):
+        dl.download("nba", tmp_path / "dest-partial", tmp_path / "flat", log=lambda s: None)
+    assert not (tmp_path / "dest-partial").exists()
