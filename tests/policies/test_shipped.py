@@ -90,3 +90,25 @@ def test_shipped_policy_exports_and_runs_in_the_runtime(tmp_path, name):
     placer = LabelPlacer(tmp_path / f"{name}.onnx")
     assert placer.config.observation == cfg.observation
     assert replay(placer, world, rec) <= 1e-3
+
+
+@pytest.mark.parametrize("name", ["nba", "stu"])
+def test_shipped_onnx_is_the_export_of_its_pt(name):
+    """``policies/<name>.onnx`` is what ``rllabel export`` writes for ``<name>.pt`` today: the same actions
+    (onnxruntime vs the torch actor within the export's tolerance) and the same task settings, so a torch-free
+    app can use the shipped file without exporting. After retraining, regenerate it with ``rllabel export
+    --checkpoint policies/<name>.pt --out policies/<name>.onnx``."""
+    import onnxruntime as ort
+
+    from rllabel.export import PARITY_TOL, env_config_for_checkpoint, export_metadata, parity_check
+    from rllabel.models.policy import actor_from_state, load_checkpoint
+
+    pt, onnx_file = POLICIES / f"{name}.pt", POLICIES / f"{name}.onnx"
+    assert onnx_file.is_file(), f"{onnx_file} is not shipped (rllabel export --checkpoint {pt} --out {onnx_file})"
+    state = load_checkpoint(pt)
+    actor, dims, model_cfg = actor_from_state(state, pt)
+    actor.eval()
+    diff = parity_check(actor, onnx_file, dims)
+    assert diff <= PARITY_TOL, f"{onnx_file} disagrees with {pt} by {diff:.3g}: re-export it"
+    meta = ort.InferenceSession(str(onnx_file), providers=["CPUExecutionProvider"]).get_modelmeta().custom_metadata_map
+    assert meta == export_metadata(dims, model_cfg, state["dataset"], env_config_for_checkpoint(state), pt)
