@@ -55,7 +55,7 @@ def masked_self_attention(tokens: torch.Tensor, valid: torch.Tensor, attention: 
         x = nn.functional.linear(tokens, w[i * e:(i + 1) * e], b[i * e:(i + 1) * e])
         return x.reshape(n, t, h, d).transpose(1, 2).reshape(n * h, t, d)
 
-    pad = torch.zeros(n, 1, 1, t, dtype=tokens.dtype).masked_fill(~valid[:, None, None, :], float("-inf"))
+    pad = torch.zeros(n, 1, 1, t, dtype=tokens.dtype, device=tokens.device).masked_fill(~valid[:, None, None, :], float("-inf"))
     pad = pad.expand(n, h, t, t).reshape(n * h, t, t)
     scores = torch.baddbmm(pad, heads(0), heads(1).transpose(1, 2), alpha=1.0 / math.sqrt(d))  # [N * H, T, T]
     out = torch.bmm(torch.softmax(scores, -1), heads(2)).reshape(n, h, t, d).transpose(1, 2).reshape(n, t, e)
