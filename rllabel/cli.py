@@ -432,7 +432,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="run a committed suite instead of one data set: 'unseen' (scenes no training or selection "
                          "has seen; rllabel/evaluation/suites/unseen.toml) or a suite .toml file; --methods "
                          "defaults to no,force,authors,rl there")
-    ev.add_argument("--part", default="test", choices=["test", "val", "all"], help="with --suite: which part to run")
+    ev.add_argument("--part", default="test", help="with --suite: which part to run, test (default), val or all")
     ev.add_argument("--entries", default=None, metavar="NAME,...", help="with --suite: only these entries")
     ev.set_defaults(func=cmd_eval)
 

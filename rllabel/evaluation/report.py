@@ -410,7 +410,10 @@ def build_report(from_dirs, out_dir, runs=(), options: ReportOptions | None = No
     if not from_dirs:
         raise RLLabelError("no evaluation folder given (--from DIR [DIR ...])")
     evals: list[EvalInput] = []
+    suites = [Path(d) for d in from_dirs if (Path(d) / "suite.json").is_file()]  # rllabel eval --suite folders
     for d in from_dirs:
+        if Path(d) in suites:
+            continue
         ev = _read_eval(Path(d), datasets or {}, notes)
         base, k = ev.key, 2
         while any(e.key == ev.key for e in evals):
@@ -437,6 +440,7 @@ def build_report(from_dirs, out_dir, runs=(), options: ReportOptions | None = No
                "data was not found ('rllabel data download' fetches it). These numbers are not comparable with the "
                "paper's.", "note", lead="Synthetic scenes")
     notes_at = len(page.html), len(page.md)
+    _section_suites(page, suites)
 
     t = time.perf_counter()
     _section_verdict(page, evals)
@@ -524,6 +528,25 @@ def _paper_key(name: str, m: dict) -> str | None:
     if m.get("checkpoint") and name == "rl":
         return "rl"
     return None
+
+
+def _section_suites(page: Page, folders: list[Path]) -> None:
+    """The table of each ``rllabel eval --suite`` folder (its suite.json; the same rows as its suite.md)."""
+    from rllabel.evaluation.suite import suite_rows, win_tally
+
+    for folder in folders:
+        try:
+            summary = json.loads((folder / "suite.json").read_text())
+            head, rows = suite_rows(summary)
+        except (ValueError, KeyError, TypeError) as err:
+            raise RLLabelError(f"{folder}/suite.json is not a suite summary ({type(err).__name__}: {err})") from None
+        page.h(2, f"Suite {summary['suite']} ({summary['part']} part, {folder})", f"suite-{summary['suite']}")
+        page.p("Placers on scenes no training or selection has seen (rllabel eval --suite). Differences to force "
+               "and authors: mean over scenes and paired 95 % Student-t interval of the per-scene difference "
+               "(negative: fewer than the rival), on the entries in the win condition.")
+        page.table(head, rows)
+        for line in win_tally(summary):
+            page.p(line.lstrip("- "))
 
 
 def _section_table1(page: Page, evals: list[EvalInput]) -> None:

@@ -462,7 +462,7 @@ def suite_rows(summary: dict) -> tuple[list[str], list[list[str]]]:
                                 _ci(pr.get("force"), "OCC"), _ci(pr.get("force"), "INT"),
                                 _ci(pr.get("authors"), "OCC"), _ci(pr.get("authors"), "INT")])
         for name, why in e["not_applicable"].items():
-            rows.append(lead + [name, "n/a: " + why.split(";")[0], "", "", "", "", "", ""])
+            rows.append(lead + [name, "n/a: " + " ".join(why.split()), "", "", "", "", "", ""])
     for name in summary.get("pending", []):
         rows.append([name, "", "", "", "", "not run (the run stopped before it)", "", "", "", "", "", ""])
     return head, rows
