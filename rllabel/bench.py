@@ -466,7 +466,7 @@ def count_flops(fn, *args) -> int:
 
 
 def update_efficiency(embed: int = 64, hidden: int = 128, minibatch: int = 256, threads: int = 1,
-                      device: str = "cpu", repeats: int = 15, seed: int = 0) -> dict:
+                      device: str = "cpu", repeats: int = 30, seed: int = 0) -> dict:
     """Floating-point work per second of one PPO minibatch step over that of a square matmul of the same work.
 
     The step is the trainer's (``rllabel.training.ppo.train``): index a minibatch out of the buffer, run
@@ -474,7 +474,8 @@ def update_efficiency(embed: int = 64, hidden: int = 128, minibatch: int = 256, 
     counted by ``torch.utils.flop_counter.FlopCounterMode`` (matrix products; elementwise work is not
     counted, so it shows up as lost rate). The yardstick is ``torch.matmul`` of two n x n matrices with
     2 n^3 the same work, on the same threads and device, timed interleaved with the step so that a busy
-    machine slows both alike. 1.0 would mean the step runs its arithmetic as fast as one big matmul.
+    machine slows both alike; each is its fastest of ``repeats``. 1.0 would mean the step runs its
+    arithmetic as fast as one big matmul.
     """
     device = resolve_device(device)
     old_threads = torch.get_num_threads()
@@ -511,9 +512,11 @@ def update_efficiency(embed: int = 64, hidden: int = 128, minibatch: int = 256, 
                 mm_s.append(time.perf_counter() - t1)
     finally:
         torch.set_num_threads(old_threads)
-    t_step, t_mm = float(np.median(step_s)), float(np.median(mm_s))
+    # The fastest of the repeats: on a shared machine, what other processes disturb least (medians kept beside).
+    t_step, t_mm = min(step_s), min(mm_s)
     return {"embed": embed, "hidden": hidden, "minibatch": minibatch, "threads": threads, "device": device,
             "gflop": flops / 1e9, "step_ms": 1e3 * t_step, "gflop_per_s": flops / t_step / 1e9,
+            "step_ms_median": 1e3 * float(np.median(step_s)), "matmul_ms_median": 1e3 * float(np.median(mm_s)),
             "matmul_size": size, "matmul_gflop_per_s": 2 * size ** 3 / t_mm / 1e9,
             "update_flops_over_matmul": (flops / t_step) / (2 * size ** 3 / t_mm), "repeats": repeats}
 
@@ -528,14 +531,18 @@ def format_update_efficiency(e: dict) -> list[str]:
 
 
 def bench_train(dataset, workers=(1, 2), iterations: int = 4, num_envs: int = 64, horizon: int = 32,
-                embed: int = 64, hidden: int = 128, seed: int = 0, minibatch: int = 256, device: str = "cpu") -> dict:
+                embed: int = 64, hidden: int = 128, seed: int = 0, minibatch: int = 256, device: str = "cpu",
+                threads: int | None = None) -> dict:
     """End-to-end training throughput (agent-decisions per second: collection, GAE and PPO updates).
 
-    Each setting runs ``iterations`` PPO updates (the recipe's network, head, epochs and minibatch; one
-    collection of ``num_envs x horizon`` decisions per update, every label controlled), either in this process
-    (1 worker: TorchRL ``Collector``) or with environments spread over worker processes (TorchRL
-    ``MultiSyncCollector``). No validation runs are timed. Each row also splits the wall time into
-    collection (simulation and the actor's sampling), GAE (the critic) and PPO updates, from the run's log.
+    Each setting runs ``iterations`` PPO updates (the recipe's head and epochs, the ``embed``/``hidden``
+    network and ``minibatch``; one collection of ``num_envs x horizon`` decisions per update, every label
+    controlled; ``threads`` torch threads, the trainer's default when None; the networks and updates on
+    ``device``), either in this process (1 worker: TorchRL ``Collector``) or with environments spread over
+    worker processes (TorchRL ``MultiSyncCollector``). No validation runs are timed. Each row also splits the
+    wall time into collection (simulation and the actor's sampling), GAE (the critic) and PPO updates, from
+    the run's log. Before the runs, :func:`update_efficiency` measures the PPO minibatch step against a
+    matmul of the same work on the same threads and device.
     """
     import dataclasses
     import tempfile
@@ -555,14 +562,15 @@ def bench_train(dataset, workers=(1, 2), iterations: int = 4, num_envs: int = 64
     if device != "cpu" and not on_device:
         raise RLLabelError(f"--device {device}: this rllabel's trainer runs on the CPU only")
     # The update's yardstick, measured in the same run on the trainer's threads and device.
-    efficiency = update_efficiency(embed, hidden, minibatch, TrainConfig().threads, device, seed=seed)
+    threads = threads or TrainConfig().threads
+    efficiency = update_efficiency(embed, hidden, minibatch, threads, device, seed=seed)
     rows = []
     for w in workers:
         probe = max(len(s.ids) for s in dataset.scenes)  # upper bound on labels per scene
         cfg = train_config(profile(dataset).key, seed=seed, num_envs=num_envs,
                            horizon=horizon, curriculum=((0.0, 10 ** 6),), eval_every=10 ** 9, workers=w,
                            total_steps=iterations * num_envs * horizon * probe, buffer_size=0, minibatch=minibatch,
-                           model=ModelConfig(embed=embed, hidden=hidden), **on_device)
+                           model=ModelConfig(embed=embed, hidden=hidden), threads=threads, **on_device)
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
             summary = train(dataset, cfg, tmp, progress=False, tensorboard=False, log=lambda s: None,
@@ -581,7 +589,7 @@ def bench_train(dataset, workers=(1, 2), iterations: int = 4, num_envs: int = 64
                      "wall_s": wall, "label_decisions_per_s": summary["steps"] / wall,
                      **split, **{f"{k[:-2]}_share": v / wall for k, v in split.items()}})
     return {"benchmark": "train", "dataset": dataset.name, "num_envs": num_envs, "horizon": horizon,
-            "minibatch": minibatch, "device": device, "model": {"embed": embed, "hidden": hidden}, "rows": rows,
+            "minibatch": minibatch, "device": device, "threads": threads, "model": {"embed": embed, "hidden": hidden}, "rows": rows,
             "update_efficiency": efficiency, "cpu_count": os.cpu_count()}
 
 
