@@ -35,7 +35,8 @@ def _run(cmd, cwd=None, timeout=300) -> subprocess.CompletedProcess:
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
     env.setdefault("MUJOCO_GL", "egl")
     res = subprocess.run([str(c) for c in cmd], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
-    assert res.returncode == 0, f"{' '.join(map(str, cmd))} exited {res.returncode}:\n{res.stdout[-3000:]}\n{res.stderr[-3000:]}"
+    assert res.returncode == 0, (f"{' '.join(map(str, cmd))} exited {res.returncode}:\n"
+                                 f"{res.stdout[-3000:]}\n{res.stderr[-3000:]}")
     return res
 
 
@@ -128,7 +129,13 @@ for f in range(45):  # 0.73 s at 60 Hz: decisions at 0, 0.1, ..., 0.7 s
     out = placer.update(ids, pos + vel * f / 60, vel, dt=1 / 60)
     frames.append({"ids": out.ids, "offsets": out.offsets.tolist(), "uv": out.label_uv.tolist(),
                    "decided": out.decided})
-print(json.dumps({"frames": frames, "modules": sorted(m for m in sys.modules if m.startswith("rllabel"))}))
+crowd = LabelPlacer(sys.argv[1])  # more than 64 objects: the k-d tree search where scipy is installed
+rng = np.random.default_rng(0)
+many, many_vel = rng.uniform([-12, -8], [12, 8], (80, 2)), rng.normal(0, 1, (80, 2))
+for f in range(12):
+    big = crowd.update(list(range(80)), many + many_vel * f / 60, many_vel, dt=1 / 60)
+print(json.dumps({"frames": frames, "crowd": big.offsets.tolist(),
+                  "modules": sorted(m for m in sys.modules if m.startswith("rllabel"))}))
 """
 
 
@@ -177,8 +184,8 @@ def test_runtime_distribution_runs_without_torch(work, tmp_path):
     assert main(["export", "--checkpoint", str(REPO / "policies" / "nba.pt"), "--out", str(onnx)]) == 0
     wheel = build_wheel(work / "src" / "runtime", work / "rtdist")
     meta = zipfile.ZipFile(wheel).read(f"{wheel.name.split('-')[0]}-{wheel.name.split('-')[1]}.dist-info/METADATA")
-    requires = sorted(line.split(":", 1)[1].split(">")[0].split("=")[0].strip().lower()
-                      for line in meta.decode().splitlines() if line.startswith("Requires-Dist:"))
+    lines = [line for line in meta.decode().splitlines() if line.startswith("Requires-Dist:") and "extra" not in line]
+    requires = sorted(line.split(":", 1)[1].split(">")[0].split("=")[0].strip().lower() for line in lines)
     assert requires == ["numpy", "onnxruntime"], requires
     version = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["version"]
     assert f"-{version}-" in wheel.name, f"{wheel.name}: rllabel-runtime must follow rllabel's version {version}"
@@ -187,7 +194,7 @@ def test_runtime_distribution_runs_without_torch(work, tmp_path):
     python = make_venv(work / "rtvenv", [work / "rtdeps"])
     install(python, wheel)
     blocked = _run([python, "-c", "import importlib.util as u; print([m for m in ('torch', 'torchrl', 'mujoco', "
-                    "'tensordict', 'scipy') if u.find_spec(m)])"], cwd=tmp_path).stdout.strip()
+                    "'tensordict', 'scipy', 'dm_control') if u.find_spec(m)])"], cwd=tmp_path).stdout.strip()
     assert blocked == "[]", f"the runtime venv can import {blocked}"
     script = tmp_path / "place.py"
     script.write_text(PLACE_FRAMES)
@@ -204,3 +211,4 @@ def test_runtime_distribution_runs_without_torch(work, tmp_path):
     for a, b in zip(got["frames"], full["frames"]):
         assert a["ids"] == b["ids"] == ["a", "b", "c", 7, 8]
         np.testing.assert_allclose(a["offsets"], b["offsets"], atol=1e-9)
+    np.testing.assert_allclose(got["crowd"], full["crowd"], atol=1e-9)  # all-pairs search (no scipy) = k-d tree

@@ -23,6 +23,9 @@ copy of it every step.
 
 from __future__ import annotations
 
+import importlib.util
+from functools import lru_cache
+
 import numpy as np
 
 from rllabel.geometry.camera import Camera
@@ -118,6 +121,14 @@ def _nearest_dense(p_l, p_o, present, k, aspect):
     return order, np.take(valid.reshape(-1), (rows + order).ravel()).reshape(order.shape)
 
 
+@lru_cache(maxsize=1)
+def _have_scipy() -> bool:
+    """Whether the k-d tree is available. scipy is optional for the torch-free runtime (``rllabel-runtime``
+    needs numpy and onnxruntime only): without it a large scene takes the all-pairs search, which finds the
+    same neighbours, only slower."""
+    return importlib.util.find_spec("scipy") is not None
+
+
 def _nearest_kd(p_l, p_o, present, k, aspect):
     """The same as :func:`_nearest_dense` for one scene, with a k-d tree over the present candidates."""
     from scipy.spatial import cKDTree
@@ -176,7 +187,7 @@ def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, objec
 
     # Candidates: other labels (0..N-1) then other objects (N..2N-1), by screen distance in pixel-like units.
     k = num_neighbours
-    if b == 1 and n > KD_TREE_MIN_LABELS:  # one large scene (a deployed placer): a k-d tree, about N log N
+    if b == 1 and n > KD_TREE_MIN_LABELS and _have_scipy():  # one large scene (a placer): k-d tree, ~N log N
         order, mask = _nearest_kd(p_l, p_o, present, k, cam.aspect)
     else:
         order, mask = _nearest_dense(p_l, p_o, present, k, cam.aspect)
