@@ -264,3 +264,26 @@ def test_paired_intervals_are_over_per_scene_differences():
     md = S.format_suite(summary)
     assert "-0.100 [-0.100, -0.100]" in md and "| e | test | yes | 3 | authors | n/a: no model |" in md
     assert "a vs force: OCC and INT both lower on 0 of 1" in md  # INT is level, not lower
+
+
+def test_the_report_shows_a_suite_folders_table(tmp_path):
+    from rllabel.evaluation.report import ReportOptions, build_report
+
+    folder = tmp_path / "suite"
+    folder.mkdir()
+    summary = {"suite": "unseen", "part": "test", "methods": ["no", "force"], "pending": ["nba-far3"], "entries": [
+        {"name": "nba-yaw-30", "part": "test", "win": True, "scenes": [0, 13], "not_applicable": {},
+         "methods": {"no": {"OCC": 0.261, "INT": 0.0, "DIST_m": 0.0}, "force": {"OCC": 0.135, "INT": 0.033, "DIST_m": 4.3}},
+         "paired": {"no": {"force": {"scenes": 2, "OCC": {"mean": 0.126, "ci95": [0.015, 0.236]},
+                                     "INT": {"mean": -0.033, "ci95": [-0.06, -0.005]}}}, "force": {}}}]}
+    (folder / "suite.json").write_text(json.dumps(summary))
+    build_report([str(folder)], tmp_path / "report", options=ReportOptions(render=False, progress=False), log=lambda s: None)
+    md = (tmp_path / "report" / "report.md").read_text()
+    assert "Suite unseen (test part" in md and "| nba-yaw-30 | test | yes | 2 | no | 0.261 | 0.000 | +0.00 | +0.126 [+0.015, +0.236]" in md
+    assert "| nba-far3 |" in md and "not run" in md
+    assert "nba-yaw-30" in (tmp_path / "report" / "index.html").read_text()
+    (folder / "suite.json").write_text("{}")
+    from rllabel.errors import RLLabelError
+
+    with pytest.raises(RLLabelError, match="not a suite summary"):
+        build_report([str(folder)], tmp_path / "report2", options=ReportOptions(render=False, progress=False))
