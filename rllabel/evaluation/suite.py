@@ -242,13 +242,12 @@ def merge_objects(scene, donors: list, count: int, donor_ids: list[int]):
         picked += [(donor, j, f"{donor.ids[j]}@{k}") for j in range(donor.num_objects)][:count - len(picked)]
     if len(picked) < count:
         raise SuiteError(f"donor scenes {donor_ids} hold {len(picked)} objects, {count} are needed")
-    ids = picked
-    pos = np.concatenate([scene.positions] + [d.positions[:, [j]] for d, j, _ in ids], axis=1)
-    pres = np.concatenate([scene.present] + [d.present[:, [j]] for d, j, _ in ids], axis=1)
-    teams = None if scene.teams is None else scene.teams + tuple((d.teams or ("",) * d.num_objects)[j] for d, j, _ in ids)
-    names = None if scene.names is None else scene.names + tuple(
-        (d.names or d.ids)[j] for d, j, _ in ids)
-    return Trajectories(pos, pres, scene.dt, scene.ids + tuple(i for _, _, i in ids), names, teams,
+    pos = np.concatenate([scene.positions] + [d.positions[:, [j]] for d, j, _ in picked], axis=1)
+    pres = np.concatenate([scene.present] + [d.present[:, [j]] for d, j, _ in picked], axis=1)
+    teams = None if scene.teams is None else scene.teams + tuple((d.teams or ("",) * d.num_objects)[j]
+                                                                 for d, j, _ in picked)
+    names = None if scene.names is None else scene.names + tuple((d.names or d.ids)[j] for d, j, _ in picked)
+    return Trajectories(pos, pres, scene.dt, scene.ids + tuple(i for _, _, i in picked), names, teams,
                         source=f"{scene.source} + objects of scenes {donor_ids}",
                         meta={**scene.meta, "merged_from": list(donor_ids), "added_objects": count})
 
