@@ -26,6 +26,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.conftest import missing
+
 REPO = Path(__file__).resolve().parents[1]
 SOURCE_ITEMS = ("rllabel", "assets", "recipes", "runtime", "pyproject.toml", "setup.py", "MANIFEST.in",
                 "README.md", "LICENSE")
@@ -43,6 +45,14 @@ def _run(cmd, cwd=None, timeout=300) -> subprocess.CompletedProcess:
 @pytest.fixture(scope="module")
 def work(tmp_path_factory) -> Path:
     """A copy of the source tree (what a release is built from), with the policies folder's own files only."""
+    from importlib import metadata
+
+    try:
+        setuptools_major = int(metadata.version("setuptools").split(".")[0])
+    except metadata.PackageNotFoundError:
+        setuptools_major = 0
+    if setuptools_major < 77:
+        missing("building rllabel's wheels offline needs setuptools>=77 in this venv (pip install -e '.[test]')")
     root = tmp_path_factory.mktemp("pkg")
     src = root / "src"
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info", "build", "_resources")
