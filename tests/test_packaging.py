@@ -103,6 +103,9 @@ def test_wheel_carries_resources_and_runs_eval_outside_the_repository(work):
                 "policies/nba.pt", "policies/stu.pt", "policies/nba.onnx", "policies/stu.onnx"]
     for name in expected + [f"recipes/{r}" for r in recipes]:
         assert res + name in names, f"{name} missing from {wheel.name}"
+    data_files = [f.relative_to(REPO).as_posix() for f in (REPO / "rllabel").rglob("*")
+                  if f.is_file() and f.suffix not in (".py", ".pyc") and f.name != "README.md"]
+    assert not [f for f in data_files if f not in names], "package data missing: declare it in pyproject.toml"
     assert not [n for n in names if "records" in n], "run records went into the wheel"
     assert wheel.stat().st_size < 5 * 2**20
 
