@@ -7,12 +7,17 @@ the authors' fixed camera unless the config says otherwise, and seeds are fixed.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import datetime as _dt
 import json
+import os
 import platform
+import re
+import secrets
 import shutil
 import subprocess
+import tempfile
 import time
 from dataclasses import asdict, replace
 from pathlib import Path
@@ -74,6 +79,12 @@ def parse_methods(spec: str) -> list[tuple[str, str, str | None]]:
     names = [n for n, _, _ in out]
     if len(set(names)) != len(names):
         raise RLLabelError(f"method names must be unique, got {names}")
+    for name, kind, path in out:  # a name becomes the folder rollouts/<name>/, so it must stay inside --out
+        if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.+-]*", name):
+            raise RLLabelError(f"method name {name!r} cannot name a rollouts/ folder: use letters, digits and "
+                               "'_', '-', '.', '+' (not starting with a symbol)")
+        if kind == "rl" and not path.strip():
+            raise RLLabelError(f"method {name!r} names no checkpoint file (rl=CKPT or NAME=rl:CKPT)")
     if not out:
         raise RLLabelError("no methods given")
     return out
@@ -151,59 +162,125 @@ def evaluate(dataset, split: str, methods: list[tuple[str, str, str | None]], ou
     ids = split_indices(dataset, split)
     if not ids:
         raise RLLabelError(f"split {split!r} of {dataset.name} has no scenes")
-    scenes = [dataset.scenes[i] for i in ids]
     overrides = {**(config_overrides or {}), **({"yaw_range": (float(yaw), float(yaw))} if yaw else {})}
     cfg = config_for(dataset, **overrides)
     out = Path(out_dir) if out_dir else None
-    if out:
-        if out.exists() and not out.is_dir():
-            raise RLLabelError(f"--out {out} is a file, not a folder")
-        out.mkdir(parents=True, exist_ok=True)
-        # A reused folder must not mix runs: the previous evaluation's own files go (nothing else is touched).
-        shutil.rmtree(out / "rollouts", ignore_errors=True)
-        for name in ("metrics.json", "per_scene.csv", "table.md"):
-            (out / name).unlink(missing_ok=True)
+    if out and out.exists() and not out.is_dir():
+        raise RLLabelError(f"--out {out} is a file, not a folder")
+    # Every method (checkpoints and ONNX files included) is loaded before anything is written, and the files
+    # go to a temporary sibling folder that replaces the earlier evaluation only once all of them exist: a bad
+    # checkpoint or an error in any scene's rollout leaves DIR exactly as it was.
+    policies = [make_policy(kind, cfg, dataset, ckpt, dataset.scenes) for _, kind, ckpt in methods]
     result = {"dataset": dataset.name, "split": split, "scenes": ids, "methods": {}, "meta": {}}
     rows = []
     timings = {}
-    for name, kind, ckpt in methods:
-        policy = make_policy(kind, cfg, dataset, ckpt, dataset.scenes)
-        t0 = time.perf_counter()
-        method_cfg = replace(cfg, **getattr(policy, "env_overrides", {}))
-        world = make_world(scenes, dataset.kind, method_cfg, seed=seed)
-        rec = record(world, policy, keep_observations=(kind == "rl"))
-        t_sim = time.perf_counter() - t0
-        per = []
-        for k, scene_id in enumerate(ids):
-            cam = Camera(rec.cam_pos[k:k + 1], rec.cam_rot[k:k + 1])
-            t = int(rec.steps[k])
-            m = scene_metrics(cam, rec.object_pos[k, :t], rec.present[k, :t], rec.offsets[k, :t],
-                              rec.rel_vel[k, :t], cfg.layout, cfg.layout.physics_dt, grid=cfg.ray_grid)
-            per.append(m)
-            rows.append({"method": name, "scene": scene_id, **{key: m[key] for key in METRICS}})
-            if out:
-                save_rollout(out / "rollouts" / name / f"{scene_id}.npz", rec, k, dataset.scenes[scene_id], method_cfg)
-        agg = pool(per)
-        if ckpt:
-            agg["checkpoint"] = ckpt
-        result["methods"][name] = agg
-        timings[name] = {"simulate_s": t_sim, "total_s": time.perf_counter() - t0}
-        log(f"{name}: OCC {agg['OCC']:.3f}  INT {agg['INT']:.3f}  DIST {agg['DIST_m']:+.2f} m  "
-            f"({timings[name]['total_s']:.1f} s)")
-    result["meta"] = {
-        "git": git_revision(), "config": plain(asdict(cfg)), "seed": seed, "versions": versions(),
-        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"), "timings": timings,
-        "data": dataset.source if hasattr(dataset, "source") else "", "synthetic": bool(dataset.synthetic),
-    }
-    if out:
-        with open(out / "metrics.json", "w") as f:
-            json.dump(result, f, indent=1)
-        with open(out / "per_scene.csv", "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=["method", "scene", *METRICS])
-            writer.writeheader()
-            writer.writerows(rows)
-        (out / "table.md").write_text(format_table(result))
+    with staged_out_dir(out) as stage:
+        for (name, kind, ckpt), policy in zip(methods, policies):
+            t0 = time.perf_counter()
+            agg, per_rows, t_sim = run_method(dataset, ids, name, kind, policy, cfg, seed, stage)
+            rows += per_rows
+            if ckpt:
+                agg["checkpoint"] = ckpt
+            result["methods"][name] = agg
+            timings[name] = {"simulate_s": t_sim, "total_s": time.perf_counter() - t0}
+            log(f"{name}: OCC {agg['OCC']:.3f}  INT {agg['INT']:.3f}  DIST {agg['DIST_m']:+.2f} m  "
+                f"({timings[name]['total_s']:.1f} s)")
+        result["meta"] = {
+            "git": git_revision(), "config": plain(asdict(cfg)), "seed": seed, "versions": versions(),
+            "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"), "timings": timings,
+            "data": dataset.source if hasattr(dataset, "source") else "", "synthetic": bool(dataset.synthetic),
+        }
+        if stage:
+            write_results(stage, result, rows)
     return result
+
+
+def run_method(dataset, ids, name, kind, policy, cfg, seed, stage):
+    """One method on the split's scenes: pooled metrics, per-scene rows, simulation seconds; rollouts go to
+    ``stage/rollouts/<name>/`` when there is a stage."""
+    t0 = time.perf_counter()
+    method_cfg = replace(cfg, **getattr(policy, "env_overrides", {}))
+    world = make_world([dataset.scenes[i] for i in ids], dataset.kind, method_cfg, seed=seed)
+    rec = record(world, policy, keep_observations=(kind == "rl"))
+    t_sim = time.perf_counter() - t0
+    per, rows = [], []
+    for k, scene_id in enumerate(ids):
+        cam = Camera(rec.cam_pos[k:k + 1], rec.cam_rot[k:k + 1])
+        t = int(rec.steps[k])
+        m = scene_metrics(cam, rec.object_pos[k, :t], rec.present[k, :t], rec.offsets[k, :t],
+                          rec.rel_vel[k, :t], cfg.layout, cfg.layout.physics_dt, grid=cfg.ray_grid)
+        per.append(m)
+        rows.append({"method": name, "scene": scene_id, **{key: m[key] for key in METRICS}})
+        if stage:
+            save_rollout(stage / "rollouts" / name / f"{scene_id}.npz", rec, k, dataset.scenes[scene_id], method_cfg)
+    return pool(per), rows, t_sim
+
+
+def write_results(folder: Path, result: dict, rows: list[dict]) -> None:
+    """``metrics.json``, ``per_scene.csv`` and ``table.md`` of a finished evaluation."""
+    with open(folder / "metrics.json", "w") as f:
+        json.dump(result, f, indent=1)
+    with open(folder / "per_scene.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=["method", "scene", *METRICS])
+        writer.writeheader()
+        writer.writerows(rows)
+    (folder / "table.md").write_text(format_table(result))
+
+
+EVAL_FILES = ("metrics.json", "per_scene.csv", "table.md", "rollouts")
+"""What an evaluation owns in its ``--out`` folder; anything else there is left alone."""
+
+
+@contextlib.contextmanager
+def staged_out_dir(out: Path | None):
+    """A temporary sibling of ``out`` to write into; on success its files replace the earlier evaluation's,
+    on any exception (or Ctrl-C) it is removed and ``out`` is left exactly as it was. None: no files."""
+    if out is None:
+        yield None
+        return
+    made = [p for p in (out.parent, *out.parent.parents) if not p.exists()]
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        stage = out.parent / f".{out.name}.{secrets.token_hex(4)}.partial"
+        stage.mkdir()  # not mkdtemp: its 0700 mode would become out's when a new out is renamed into place
+    except OSError as err:
+        raise RLLabelError(f"--out {out}: cannot write beside it ({err.strerror or err})") from None
+    try:
+        yield stage
+        swap_in(stage, out)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+        for p in made:  # folders made for the stage alone (deepest first), when nothing was put in them
+            if not out.exists():
+                with contextlib.suppress(OSError):
+                    p.rmdir()
+
+
+def swap_in(stage: Path, out: Path) -> None:
+    """Move a finished evaluation from ``stage`` into ``out``; the earlier one is put back if a move fails."""
+    if not out.exists():
+        os.replace(stage, out)
+        return
+    old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".earlier", dir=out.parent))
+    moved_out, moved_in = [], []
+    try:
+        for name in EVAL_FILES:
+            if os.path.lexists(out / name):
+                os.replace(out / name, old / name)
+                moved_out.append(name)
+        for name in EVAL_FILES:
+            if os.path.lexists(stage / name):
+                os.replace(stage / name, out / name)
+                moved_in.append(name)
+    except OSError as err:
+        for name in moved_in:
+            os.replace(out / name, stage / name)
+        for name in moved_out:
+            os.replace(old / name, out / name)
+        raise RLLabelError(f"--out {out}: cannot replace the earlier evaluation ({err.strerror or err}); it "
+                           "was left as it was") from None
+    finally:
+        shutil.rmtree(old, ignore_errors=True)
 
 
 def save_rollout(path: Path, rec: Recording, k: int, scene, cfg) -> None:

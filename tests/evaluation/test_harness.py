@@ -53,3 +53,85 @@ def test_bad_method_names():
 def test_cli_unknown_split_scene_data(capsys, tmp_path):
     assert main(["eval", "--dataset", str(tmp_path / "missing.csv"), "--methods", "no"]) == 2
     assert capsys.readouterr().err.strip().startswith("rllabel: error:")
+
+
+def _tree(folder):
+    """Every file's bytes and every folder under ``folder`` (what a failed evaluation must leave untouched)."""
+    return {str(p.relative_to(folder)): (p.read_bytes() if p.is_file() else "dir") for p in sorted(folder.rglob("*"))}
+
+
+@pytest.fixture
+def earlier(tmp_path):
+    """An --out folder holding a real earlier evaluation (method no) and a file of the user's."""
+    out = tmp_path / "ev"
+    evaluate(_dataset(), "test", parse_methods("no"), str(out), log=lambda *_: None)
+    (out / "notes.txt").write_text("mine")
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(np.random.default_rng(0).integers(0, 256, 3000, dtype=np.uint8).tobytes())
+    return out, bad, _tree(out), sorted(p.name for p in tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("spec", ["rl={bad}", "no,rl={bad}", "no,force,best=rl:{bad}", "no,authors={bad}"])
+def test_a_bad_method_leaves_the_earlier_evaluation_as_it_was(earlier, spec):
+    """The earlier metrics.json, per_scene.csv, table.md and rollouts/ used to be deleted before the
+    checkpoint was read (and `no,rl=BAD.pt` left rollouts/no/ without metrics)."""
+    out, bad, before, siblings = earlier
+    with pytest.raises(RLLabelError, match=r"bad\.pt"):
+        evaluate(_dataset(), "test", parse_methods(spec.format(bad=bad)), str(out), log=lambda *_: None)
+    assert _tree(out) == before
+    assert sorted(p.name for p in out.parent.iterdir()) == siblings  # no temporary folder left beside it
+
+
+@pytest.mark.parametrize("where", ["record", "save_rollout", "scene_metrics"])
+def test_an_error_during_a_rollout_leaves_the_earlier_evaluation_as_it_was(earlier, monkeypatch, where):
+    """The second method's simulation, or the second scene's rollout file or metrics, raises mid-way."""
+    import rllabel.evaluation.harness as harness
+
+    out, _, before, siblings = earlier
+    real, calls = getattr(harness, where), []
+
+    def flaky(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise RuntimeError(f"{where} failed mid-way")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(harness, where, flaky)
+    with pytest.raises(RuntimeError, match="mid-way"):
+        evaluate(_dataset(), "test", parse_methods("force,no"), str(out), log=lambda *_: None)
+    assert len(calls) == 2 and _tree(out) == before
+    assert sorted(p.name for p in out.parent.iterdir()) == siblings
+
+
+def test_a_failed_run_creates_no_out_folder(tmp_path, earlier):
+    _, bad, _, _ = earlier
+    target = tmp_path / "new" / "deeper" / "ev"
+    with pytest.raises(RLLabelError, match="not a rllabel checkpoint"):
+        evaluate(_dataset(), "test", parse_methods(f"no,rl={bad}"), str(target), log=lambda *_: None)
+    assert not (tmp_path / "new").exists()
+
+
+def test_a_successful_run_replaces_only_the_earlier_evaluation(earlier):
+    out, _, before, siblings = earlier
+    mode = out.stat().st_mode
+    evaluate(_dataset(), "test", parse_methods("force"), str(out), log=lambda *_: None)
+    after = _tree(out)
+    assert after["notes.txt"] == b"mine" and "rollouts/force/1.npz" in after and "rollouts/no" not in after
+    assert set(json.loads(after["metrics.json"])["methods"]) == {"force"} and out.stat().st_mode == mode
+    assert sorted(p.name for p in out.parent.iterdir()) == siblings
+
+
+def test_cli_eval_with_a_bad_checkpoint_is_one_line_and_touches_nothing(earlier, capsys):
+    out, bad, before, _ = earlier
+    assert main(["eval", "--dataset", "synthetic-court", "--methods", f"no,rl={bad}", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"rllabel: error: not a rllabel checkpoint: {bad}"), err
+    assert _tree(out) == before
+
+
+@pytest.mark.parametrize("spec,message", [("../up=rl:a.pt", "cannot name a rollouts/ folder"),
+                                          (".hidden=rl:a.pt", "cannot name"), ("rl=", "names no checkpoint"),
+                                          ("best=rl: ", "names no checkpoint")])
+def test_method_names_must_be_folder_names_and_rl_needs_a_file(spec, message):
+    with pytest.raises(RLLabelError, match=message):
+        parse_methods(spec)
