@@ -532,7 +532,7 @@ def format_update_efficiency(e: dict) -> list[str]:
 
 def bench_train(dataset, workers=(1, 2), iterations: int = 4, num_envs: int = 64, horizon: int = 32,
                 embed: int = 64, hidden: int = 128, seed: int = 0, minibatch: int = 256, device: str = "cpu",
-                threads: int | None = None) -> dict:
+                threads: int | None = None, log=None) -> dict:
     """End-to-end training throughput (agent-decisions per second: collection, GAE and PPO updates).
 
     Each setting runs ``iterations`` PPO updates (the recipe's head and epochs, the ``embed``/``hidden``
@@ -563,7 +563,9 @@ def bench_train(dataset, workers=(1, 2), iterations: int = 4, num_envs: int = 64
         raise RLLabelError(f"--device {device}: this rllabel's trainer runs on the CPU only")
     # The update's yardstick, measured in the same run on the trainer's threads and device.
     threads = threads or TrainConfig().threads
+    log = log or (lambda s: None)
     efficiency = update_efficiency(embed, hidden, minibatch, threads, device, seed=seed)
+    log(format_update_efficiency(efficiency)[-1])
     rows = []
     for w in workers:
         probe = max(len(s.ids) for s in dataset.scenes)  # upper bound on labels per scene
@@ -588,6 +590,7 @@ def bench_train(dataset, workers=(1, 2), iterations: int = 4, num_envs: int = 64
         rows.append({"workers": w, "steps": summary["steps"], "iterations": summary["iterations"],
                      "wall_s": wall, "label_decisions_per_s": summary["steps"] / wall,
                      **split, **{f"{k[:-2]}_share": v / wall for k, v in split.items()}})
+        log(f"workers {w}: {rows[-1]['label_decisions_per_s']:.0f} label-decisions/s ({wall:.1f} s)")
     return {"benchmark": "train", "dataset": dataset.name, "num_envs": num_envs, "horizon": horizon,
             "minibatch": minibatch, "device": device, "threads": threads, "model": {"embed": embed, "hidden": hidden}, "rows": rows,
             "update_efficiency": efficiency, "cpu_count": os.cpu_count()}

@@ -89,7 +89,7 @@ def cmd_bench(args) -> None:
         result = bench.bench_train(ds, workers, iterations=args.iterations,
                                    num_envs=64 if args.num_envs == 512 else args.num_envs, seed=args.seed,
                                    embed=args.embed, hidden=args.hidden, minibatch=args.minibatch,
-                                   device=args.device)
+                                   device=args.device, log=lambda s: print(s, file=sys.stderr, flush=True))
         bench.write_json(result, args.json)
         print(bench.format_train(result))
 
