@@ -238,6 +238,7 @@ def staged_out_dir(out: Path | None):
     if out is None:
         yield None
         return
+    out = out.resolve() if out.exists() else out  # a linked folder is staged beside its target (same disk)
     made = [p for p in (out.parent, *out.parent.parents) if not p.exists()]
     try:
         out.parent.mkdir(parents=True, exist_ok=True)

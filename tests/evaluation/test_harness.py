@@ -135,3 +135,11 @@ def test_cli_eval_with_a_bad_checkpoint_is_one_line_and_touches_nothing(earlier,
 def test_method_names_must_be_folder_names_and_rl_needs_a_file(spec, message):
     with pytest.raises(RLLabelError, match=message):
         parse_methods(spec)
+
+
+def test_an_out_folder_given_through_a_link_is_replaced_in_place(earlier, tmp_path):
+    out, _, _, _ = earlier
+    link = tmp_path / "link"
+    link.symlink_to(out, target_is_directory=True)
+    evaluate(_dataset(), "test", parse_methods("force"), str(link), log=lambda *_: None)
+    assert link.is_symlink() and (out / "rollouts" / "force" / "0.npz").is_file() and (out / "notes.txt").is_file()
