@@ -154,90 +154,18 @@ def cmd_eval_suite(args) -> None:
     print(f"wrote {args.out}/suite.json, suite.md and one folder per entry", file=sys.stderr)
 
 
-def _augment_arg(value: str | None) -> tuple[str, ...] | None:
-    """``--augment``: None keeps the recipe's choice, 'none' turns augmentation off, else the named kinds."""
-    if value is None:
-        return None
-    if value.strip().lower() == "none":
-        return ()
-    return tuple(x.strip() for x in value.split(",") if x.strip())
-
-
-RESUME_OVERRIDES = ("total_steps", "offset_path_penalty", "label_path_penalty", "crossing_weight",
-                    "offset_path_penalty_from")
-"""What ``--resume`` takes from the command line; everything else comes from the run's ``config.json``."""
-
-
 def cmd_train(args) -> None:
-    from dataclasses import replace
+    """Train from a recipe file (default: the shipped policy's recipe for the data set), or resume a run."""
+    from rllabel.training.launch import TrainRequest, run
 
-    args.dataset_given = args.dataset is not None
-    args.dataset = args.dataset or "nba"
-
-    from rllabel.training.config import train_config
-    from rllabel.training.ppo import train
-
-    if args.resume and args.out and args.out != args.resume:
-        raise RLLabelError("--resume DIR continues in DIR; do not give a different --out")
-    out = args.resume or args.out or f"runs/{args.dataset}-seed{args.seed}"
-    check_out_dir(out, "--resume" if args.resume else "--out")
-    from pathlib import Path
-
-    if not args.resume and any((Path(out) / f).exists() for f in ("checkpoint.pt", "best.pt", "progress.csv")):
-        if not args.force:
-            raise RLLabelError(f"{out} already holds a training run: continue it with --resume {out}, or give "
-                               "--force to start over (its files are replaced)")
-    if args.resume and (Path(out) / "config.json").is_file():
-        import json
-
-        recorded = json.loads((Path(out) / "config.json").read_text()).get("dataset")
-        if recorded and args.dataset_given and args.dataset != recorded:
-            raise RLLabelError(f"{out} was trained on {recorded!r}; resume it without --dataset (or with "
-                               f"--dataset {recorded})")
-        if recorded:
-            args.dataset = recorded
-    ds = _load(args.dataset)
-    if args.controlled is not None and (args.controlled < 1 or args.no_curriculum):
-        raise RLLabelError("--controlled N needs N >= 1 and cannot be combined with --no-curriculum")
-    overrides = {k: v for k, v in {
-        "total_steps": args.total_steps, "num_envs": args.num_envs, "horizon": args.horizon,
-        "warm_start_steps": args.warm_start, "eval_every": args.eval_every, "minibatch": args.minibatch,
-        "epochs": args.epochs, "lr": args.lr, "gamma": args.gamma, "lmbda": args.lmbda,
-        "buffer_size": args.buffer_size, "ratio": args.ratio,
-        "clip_value": False if args.no_value_clip else None, "residual": True if args.residual else None,
-        "curriculum": ((0.0, 10 ** 6),) if args.no_curriculum else ((0.0, args.controlled),) if args.controlled
-        else None, "workers": args.workers,
-        "threads": args.threads, "init_from": args.init_from, "initial_offset": args.initial_offset,
-        "offset_path_penalty": args.offset_path_penalty, "offset_path_penalty_from": args.path_penalty_from,
-        "label_path_penalty": args.label_path_penalty, "crossing_weight": args.crossing_weight,
-        "occlusion_weight": args.occlusion_weight,
-        "overlap_feature": True if args.overlap_feature else None,
-        "teacher_passes": args.teacher_passes, "teacher_prediction": args.teacher,
-        "teacher_horizon": args.teacher_horizon, "teacher_updates": args.teacher_updates,
-        "residual_dead_band": args.dead_band,
-        "augment": _augment_arg(args.augment), "extra_train": args.extra_train,
-    }.items() if v is not None}
-    if args.yaw is not None:
-        overrides["yaw_range"] = (-args.yaw, args.yaw)
-    cfg = train_config(profile(ds).key, args.preset, args.recipe, seed=args.seed, **overrides)
-    if args.embed or args.hidden:
-        cfg = replace(cfg, model=replace(cfg.model, embed=args.embed or cfg.model.embed, hidden=args.hidden or cfg.model.hidden))
-    if args.init_log_std is not None:
-        cfg = replace(cfg, model=replace(cfg.model, init_log_std=args.init_log_std))
-    if args.input_norm:
-        cfg = replace(cfg, model=replace(cfg.model, input_norm=True))
-    if args.resume:
-        import json
-        from pathlib import Path
-
-        saved = Path(args.resume) / "config.json"
-        if saved.is_file():  # continue with the configuration the run started with
-            from rllabel.training.config import config_from_dict
-
-            cfg = replace(config_from_dict(json.loads(saved.read_text())["train"]),
-                          **{k: v for k, v in overrides.items() if k in RESUME_OVERRIDES})
-    summary = train(ds, cfg, out, resume=bool(args.resume), progress=not args.no_progress,
-                    log=lambda s: print(s, file=sys.stderr))
+    req = TrainRequest(recipe=args.recipe, sets=args.set or [], dataset=args.dataset, out=args.out,
+                       resume=args.resume, force=args.force, seed=args.seed, total_steps=args.total_steps,
+                       threads=args.threads, device=args.device, progress=not args.no_progress)
+    summary = run(req, log=lambda s: print(s, file=sys.stderr), before_training=_register_experiments)
+    out = summary["out"]
+    if summary["interrupted"]:
+        print(f"stopped at step {summary['steps']:,}; continue with: rllabel train --resume {out}")
+        raise KeyboardInterrupt
     print(f"trained {summary['steps']:,} steps in {summary['wall_s'] / 60:.1f} min "
           f"({summary['steps_per_s']:.0f} steps/s); best validation objective {summary['best_val_objective']:.4f}; "
           f"policy: {out}/best.pt")
@@ -312,10 +240,11 @@ def cmd_view(args) -> None:
     import signal
     import time
 
+    check_bind(args.host, args.port)  # before the heavy imports: a bad port or host is told at once
+    _register_experiments()
     from rllabel.data import data_root
     from rllabel.viewer import from_eval_dir, run_live, serve
 
-    check_bind(args.host, args.port)
     if args.source:
         playback = from_eval_dir(args.source, args.scene, args.methods)
         if args.dataset and playback.dataset and args.dataset != playback.dataset:
@@ -436,90 +365,23 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--entries", default=None, metavar="NAME,...", help="with --suite: only these entries")
     ev.set_defaults(func=cmd_eval)
 
-    tr = sub.add_parser("train", help="train the RL-Label agent with PPO")
-    tr.add_argument("--dataset", default=None, help="nba (default), stu, synthetic-court, synthetic-campus or a PATH")
-    tr.add_argument("--force", action="store_true", help="start over in an --out folder that holds a run")
-    tr.add_argument("--total-steps", type=int, default=None, help="agent-decisions to train for")
-    tr.add_argument("--seed", type=int, default=0)
-    tr.add_argument("--out", default=None, help="run folder (default runs/<dataset>-seed<S>)")
+    tr = sub.add_parser("train", help="train a placement policy with PPO from a recipe file",
+                        description="Train from a recipe file (recipes/*.toml: task, data, model, PPO, phases). "
+                                    "Without --recipe, the recipe of the shipped policy for --dataset.")
+    tr.add_argument("--recipe", default=None, metavar="FILE",
+                    help="recipe file or shipped recipe name (nba, stu, mlagents-nba, mlagents-stu)")
+    tr.add_argument("--set", action="append", default=None, metavar="SECTION.KEY=VALUE",
+                    help="override one recipe value (TOML syntax), e.g. --set ppo.lr=1e-4 --set model.embed=32")
+    tr.add_argument("--dataset", default=None, help="nba, stu, synthetic-court, synthetic-campus or a PATH "
+                                                    "(default: the recipe's)")
+    tr.add_argument("--out", default=None, help="run folder (default runs/<recipe>-seed<S>)")
     tr.add_argument("--resume", default=None, metavar="DIR", help="continue the run in DIR from its last checkpoint")
-    tr.add_argument("--preset", default="faithful", choices=["faithful", "paper-text"])
-    tr.add_argument("--recipe", default="mlagents", choices=["mlagents", "legacy", "rllabel"],
-                    help="PPO settings: mlagents (default: the authors' trainer, see rllabel.training.config), "
-                         "legacy (rllabel's earlier TanhNormal settings) or rllabel (the measured best from "
-                         "scratch: standardised inputs, every label, gamma 0.9, minibatch 256, 32/64)")
-    tr.add_argument("--buffer-size", type=int, default=None, help="agent-steps per PPO update (204800; 0 = one collection)")
-    tr.add_argument("--no-value-clip", action="store_true",
-                    help="do not clip the critic's change per update (the recipe clips it to epsilon, as ML-Agents)")
-    tr.add_argument("--warm-start", type=int, default=None, help="behaviour-cloning updates on the force baseline first")
-    tr.add_argument("--num-envs", type=int, default=None)
-    tr.add_argument("--horizon", type=int, default=None)
-    tr.add_argument("--minibatch", type=int, default=None)
-    tr.add_argument("--epochs", type=int, default=None)
-    tr.add_argument("--lr", type=float, default=None)
-    tr.add_argument("--gamma", type=float, default=None, help="discount per decision (authors: 0.995)")
-    tr.add_argument("--lmbda", type=float, default=None, help="GAE lambda (authors: 0.95)")
-    tr.add_argument("--eval-every", type=int, default=None)
-    tr.add_argument("--embed", type=int, default=None, help="encoder embedding width (authors: 128)")
-    tr.add_argument("--hidden", type=int, default=None, help="MLP width (authors: 256)")
-    tr.add_argument("--yaw", type=float, default=None, help="train with head yaw drawn from [-YAW, YAW] degrees")
-    tr.add_argument("--offset-path-penalty", type=float, default=None, metavar="W",
-                    help="rllabel's reward variant: penalty per metre a label moves relative to its object "
-                         "(prices DIST; 0 = the paper's reward)")
-    tr.add_argument("--label-path-penalty", type=float, default=None, metavar="W",
-                    help="rllabel's reward variant: penalty per metre a label's path exceeds its object's (the "
-                         "DIST metric itself; 0 = the paper's reward)")
-    tr.add_argument("--crossing-weight", type=float, default=None, metavar="W",
-                    help="rllabel's reward variant: the crossing penalty times W in training (1 = the paper's "
-                         "reward; validation is always scored with the paper's)")
-    tr.add_argument("--path-penalty-from", type=int, default=None, metavar="STEP",
-                    help="apply --offset-path-penalty, --label-path-penalty and --crossing-weight from this "
-                         "agent-decision on (0 = the whole run); a resumed run may add them from its "
-                         "checkpoint's step on")
-    tr.add_argument("--occlusion-weight", type=float, default=None, metavar="W",
-                    help="rllabel's reward variant: the occlusion penalty times W in training (1 = the paper's "
-                         "reward; validation is always scored with the paper's)")
-    tr.add_argument("--extra-train", choices=["nba-quarter", "stu-uni"], default=None,
-                    help="rllabel's extra train scenes: nba-quarter adds the 15 s windows of the NBA quarter "
-                         "that none of the paper's scenes uses, stu-uni the windows of uni_examples outside STU "
-                         "scene 25 (validation and test unchanged)")
-    tr.add_argument("--overlap-feature", action="store_true",
-                    help="rllabel's observation option: each neighbour also carries the signed share of the "
-                         "label's panel it overlaps on screen (the authors' observation has no such value)")
-    tr.add_argument("--residual", action="store_true",
-                    help="rllabel's residual variant: learn corrections to the tuned force baseline's actions")
-    tr.add_argument("--teacher-passes", type=int, default=None, metavar="N",
-                    help="rllabel's distillation (with --residual): N DAgger passes of the look-ahead teacher "
-                         "before PPO (--total-steps 0: the distilled actor is the result)")
-    tr.add_argument("--teacher", default=None, choices=["constant-velocity", "recorded"],
-                    help="how the teacher predicts the objects (default constant-velocity: what an AR system "
-                         "knows; recorded: the recording's future, privileged)")
-    tr.add_argument("--teacher-horizon", type=int, default=None, metavar="D", help="decisions the teacher looks ahead (6)")
-    tr.add_argument("--teacher-updates", type=int, default=None, metavar="U", help="regression updates per pass (1000)")
-    tr.add_argument("--dead-band", type=float, default=None, metavar="X",
-                    help="residual variant: corrections shorter than X count as zero (0 = off)")
-    tr.add_argument("--augment", default=None, metavar="mirror,reverse",
-                    help="rllabel's augmentation: add the train scenes' mirror images and/or time-reversed copies "
-                         "(validation and test scenes are never augmented); 'none' turns off the recipe's "
-                         "(--recipe rllabel augments with both)")
-    tr.add_argument("--init-from", default=None, metavar="CHECKPOINT",
-                    help="start PPO from this policy checkpoint's actor (and critic) instead of fresh weights")
-    tr.add_argument("--initial-offset", type=float, default=None, metavar="F",
-                    help="rllabel's exploring starts: training episodes start every label at a random offset within "
-                         "F x the label square (0 = above its object, the paper's)")
-    tr.add_argument("--init-log-std", type=float, default=None, help="initial policy log std (authors: 0)")
-    tr.add_argument("--input-norm", action="store_true",
-                    help="rllabel's option: standardise the networks' inputs by statistics measured once on the train "
-                         "scenes (the authors' trainer does not normalise)")
-    tr.add_argument("--ratio", choices=("joint", "per-component"), default=None,
-                    help="PPO's probability ratio: one per action component, each clipped (per-component, default: "
-                         "ML-Agents) or of the whole action (joint)")
-    tr.add_argument("--no-curriculum", action="store_true", help="control every label from the start")
-    tr.add_argument("--controlled", type=int, default=None, metavar="N",
-                    help="control N labels per scene for the whole run instead of the curriculum (the rest stay "
-                         "above their objects)")
-    tr.add_argument("--workers", type=int, default=None, help="collector processes (TorchRL MultiSyncCollector)")
-    tr.add_argument("--threads", type=int, default=None, help="torch threads (1 when several runs share the cores)")
+    tr.add_argument("--force", action="store_true", help="start over in an --out folder that holds a run")
+    tr.add_argument("--seed", type=int, default=None, help="ppo.seed (default: the recipe's, 0)")
+    tr.add_argument("--total-steps", type=int, default=None, help="ppo.total_steps: agent-decisions to train for")
+    tr.add_argument("--threads", type=int, default=None, help="run.threads: torch threads (1 when runs share cores)")
+    tr.add_argument("--device", default=None, choices=["cpu", "cuda", "auto"],
+                    help="run.device: where the networks and PPO updates run (collection stays on the CPU)")
     tr.add_argument("--no-progress", action="store_true", help="no live progress bar (logs still written)")
     tr.set_defaults(func=cmd_train)
 
@@ -593,11 +455,21 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: list[str] | None = None) -> int:
-    import rllabel.experiments  # noqa: F401  (registers the planners and the distillation with the core)
+def _register_experiments() -> None:
+    """Register the planners and the distillation with the core (heavy: torch, MuJoCo), for commands that run
+    methods; ``--help`` and argument errors never import them."""
+    import rllabel.experiments  # noqa: F401
 
+
+LIGHT_COMMANDS = ("cmd_data_stats", "cmd_data_download", "cmd_export", "cmd_view", "cmd_train")
+"""Commands that run no placement method (or register them themselves after their quick checks)."""
+
+
+def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        if args.func.__name__ not in LIGHT_COMMANDS:
+            _register_experiments()
         args.func(args)
     except RLLabelError as err:
         print(f"rllabel: error: {err}", file=sys.stderr)

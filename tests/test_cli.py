@@ -123,3 +123,27 @@ def test_a_reused_eval_folder_keeps_no_stale_rollouts(tmp_path, capsys):
     assert main(["eval", "--dataset", "synthetic-court", "--split", "test", "--methods", "no", "--out", str(out)]) == 0
     assert not (out / "rollouts" / "force").exists() and (out / "rollouts" / "no").is_dir()
     assert (out / "notes.txt").read_text() == "mine"  # only rllabel's own files are replaced
+
+
+HEAVY = ("torch", "torchrl", "tensordict", "mujoco", "viser")
+PROBE = """
+import sys
+from rllabel.cli import main
+try:
+    main(sys.argv[1:])
+except SystemExit:
+    pass
+print(sorted(m for m in {heavy!r} if m in sys.modules))
+"""
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["train", "--help"], ["eval", "--help"], ["view", "--port", "99999"],
+                                  ["train", "--device", "tpu"], ["eval", "--split", "nope"],
+                                  ["train", "--set", "ppo.lr=fast", "--recipe", "nba"],
+                                  ["view", "--host", "no.such.host.invalid"]])
+def test_help_and_argument_errors_come_before_the_heavy_imports(argv):
+    """``--help`` and one-line argument errors import no torch, TorchRL or MuJoCo (they took seconds to load)."""
+    proc = subprocess.run([sys.executable, "-c", PROBE.format(heavy=HEAVY), *argv], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.stdout.strip().splitlines()[-1] == "[]", (argv, proc.stdout[-500:], proc.stderr[-500:])
+    assert "Traceback" not in proc.stderr

@@ -90,7 +90,7 @@ def nba_quarter_scenes(folder=None) -> list[Trajectories]:
     if folder is None:
         folder = _in_data_folder("nba", "cle_at_gsw_2015-12-25_q1")
     if folder is None or not folder.is_dir():
-        raise DataError("--extra-train nba-quarter needs the SportVU quarter nba/cle_at_gsw_2015-12-25_q1/ "
+        raise DataError("data.extra_train = \"nba-quarter\" needs the SportVU quarter nba/cle_at_gsw_2015-12-25_q1/ "
                         "(pos_data_*.csv) in the data folder (see 'rllabel data download')")
     rec = nba.load_sportvu_player_csvs(folder)
     breaks = scenes.court_breaks(rec)
@@ -115,7 +115,7 @@ def stu_uni_scenes() -> list[Trajectories]:
 
     folder = _in_data_folder(*STU_FOLDER)
     if folder is None or not (folder / f"{scenes.STU_EXTRA_RECORDING}.vsp").is_file():
-        raise DataError(f"--extra-train stu-uni needs {'/'.join(STU_FOLDER)}/{scenes.STU_EXTRA_RECORDING}.vsp in the "
+        raise DataError(f"data.extra_train = \"stu-uni\" needs {'/'.join(STU_FOLDER)}/{scenes.STU_EXTRA_RECORDING}.vsp in the "
                         "data folder (see 'rllabel data download')")
     return scenes.stu_extra_recording_windows(folder)
 
@@ -139,7 +139,7 @@ def add_extra_train(dataset: Dataset, source: str) -> Dataset:
         raise RLLabelError(f"unknown extra train scenes {source!r}; expected one of {', '.join(EXTRA_TRAIN)}")
     needs, make = _EXTRA_SOURCES[source]
     if dataset.name != needs or dataset.synthetic:
-        raise RLLabelError(f"--extra-train {source} adds {needs.upper()} scenes; it needs the {needs} data set, "
+        raise RLLabelError(f"data.extra_train = {source!r} adds {needs.upper()} scenes; it needs the {needs} data set, "
                            f"not {dataset.name}")
     extra = make()
     first = len(dataset.scenes)

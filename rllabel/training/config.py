@@ -14,7 +14,30 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-from rllabel.models.policy import ModelConfig
+from rllabel.models.config import ModelConfig
+
+
+@dataclass(frozen=True)
+class Phase:
+    """From a point of the run on, the training reward gains these terms (and the schedules a new length).
+
+    A phase starts at the first update that reaches ``at_step`` agent-decisions (or ``at_fraction`` of
+    ``total_steps``); its ``reward`` entries override the run's :attr:`TrainConfig.reward` from then on.
+    ``schedule_steps`` (0 = unchanged) is the length the learning rate, clip and entropy schedules decay over
+    from the phase on: a run trained to 4M steps and then trained on to 6M with a new reward term is one run
+    of two phases, the first with schedules over 4M, the second over 6M.
+    """
+
+    at_step: int = 0
+    at_fraction: float | None = None
+    reward: dict = field(default_factory=dict)
+    schedule_steps: int = 0
+
+    def start(self, total_steps: int) -> int:
+        """The agent-decision at which this phase begins."""
+        if self.at_fraction is not None:
+            return int(round(self.at_fraction * total_steps))
+        return int(self.at_step)
 
 
 @dataclass(frozen=True)
@@ -77,24 +100,17 @@ class TrainConfig:
     deterministic, every label controlled)."""
     residual: bool = False
     """Train the residual variant: actions correct the tuned force baseline (see LabelEnvConfig.residual_force)."""
-    offset_path_penalty: float = 0.0
-    """rllabel's DIST-pricing reward term per metre of label motion relative to its object (0 = the paper's
-    reward; see RewardConfig.offset_path_penalty)."""
-    label_path_penalty: float = 0.0
-    """rllabel's reward term pricing the DIST metric itself: per metre the label's path exceeds its object's
-    (0 = the paper's reward; see RewardConfig.label_path_penalty)."""
-    crossing_weight: float = 1.0
-    """rllabel's reward variant (1 = the paper's reward): the crossing penalty is multiplied by this in
-    training, so that pricing DIST is not paid for in crossings (validation is scored with the paper's)."""
-    offset_path_penalty_from: int = 0
-    """The agent-decision from which the late reward variants (``offset_path_penalty``, ``label_path_penalty``,
-    ``crossing_weight``) apply (0 = the whole run): switched on after PPO has learnt to avoid occlusions and
-    crossings without them. A resumed run may add them from its checkpoint's step on (``rllabel train
-    --resume DIR --label-path-penalty W --path-penalty-from STEP``)."""
-    occlusion_weight: float = 1.0
-    """rllabel's reward variant (1 = the paper's reward): the occlusion penalty is multiplied by this in
-    training, which moves PPO's trade-off from crossings towards occlusions (validation and the faithful
-    reward per label-decision are always scored with the paper's reward)."""
+    reward: dict = field(default_factory=dict)
+    """The training reward's terms that differ from the data set's faithful reward: ``RewardConfig`` field ->
+    value (e.g. ``{"offset_path_penalty": 0.1}``; {} = the paper's reward). The one home of every training
+    reward setting: the environment reads them from here, validation and scoring always use the paper's
+    reward (:data:`rllabel.envs.config.PAPER_REWARD` with the data set's movement term)."""
+    phases: tuple = ()
+    """:class:`Phase` entries: reward terms (and the schedules' length) that change from a step or a fraction
+    of training on, e.g. DIST pricing switched on after PPO has learnt to avoid occlusions and crossings."""
+    schedule_steps: int = 0
+    """Steps over which the learning rate, clip epsilon and entropy weight decay (0 = ``total_steps``); a phase
+    may set a new length from its start on."""
     overlap_feature: bool = False
     """rllabel's observation option (off = the authors' observation): every neighbour also carries the signed
     share of the label's panel it overlaps on screen (``ObservationConfig.overlap``); the policy keeps it in
@@ -127,6 +143,10 @@ class TrainConfig:
     """torch intra-op threads."""
     workers: int = 1
     """Collector processes (TorchRL MultiSyncCollector when > 1; needs a fixed number of controlled labels)."""
+    device: str = "cpu"
+    """Where the networks, the PPO loss and the optimizer run: 'cpu', 'cuda' or 'auto' (cuda when available).
+    The environment and collection always run on the CPU; the collector gets one copy of the actor's weights
+    per update."""
 
     def to_dict(self) -> dict:
         """JSON-ready settings, stored in every run folder and checkpoint."""
@@ -167,9 +187,45 @@ RECIPE_SETTINGS = {"mlagents": {}, "legacy": LEGACY_PPO, "rllabel": RLLABEL_PPO}
 RECIPES = tuple(RECIPE_SETTINGS)
 
 
+LEGACY_REWARD_FIELDS = ("offset_path_penalty", "label_path_penalty", "crossing_weight", "occlusion_weight",
+                        "offset_path_penalty_from")
+"""Flat reward settings of run folders and checkpoints written before :attr:`TrainConfig.reward` and phases
+existed; :func:`reward_from_legacy` reads them back as what they meant."""
+PAPER_PENALTY = 0.1
+"""The paper's occlusion and crossing penalties, which the old weights multiplied."""
+
+
+def reward_from_legacy(t: dict) -> tuple[dict, tuple]:
+    """``(reward, phases)`` for the flat settings an older run recorded (weights, late DIST pricing)."""
+    always, late = {}, {}
+    if float(t.get("occlusion_weight", 1.0)) != 1.0:
+        always["occlusion_penalty"] = PAPER_PENALTY * float(t["occlusion_weight"])
+    if float(t.get("offset_path_penalty", 0.0)):
+        late["offset_path_penalty"] = float(t["offset_path_penalty"])
+    if float(t.get("label_path_penalty", 0.0)):
+        late["label_path_penalty"] = float(t["label_path_penalty"])
+    if float(t.get("crossing_weight", 1.0)) != 1.0:
+        late["crossing_penalty"] = PAPER_PENALTY * float(t["crossing_weight"])
+    start = int(t.get("offset_path_penalty_from", 0) or 0)
+    if late and start:
+        return always, (Phase(at_step=start, reward=late),)
+    return {**always, **late}, ()
+
+
+def _check_weights(reward: dict, phases) -> None:
+    from rllabel.errors import RLLabelError
+
+    for terms in [reward] + [p.reward for p in phases]:
+        for name in ("occlusion_penalty", "crossing_penalty"):
+            if name in terms and not float(terms[name]) > 0:
+                label = "occlusion weight" if name == "occlusion_penalty" else "crossing weight"
+                raise RLLabelError(f"the {label} must be positive: {name} = {terms[name]}")
+
+
 def train_config(dataset: str, preset: str = "faithful", recipe: str = "mlagents", **overrides) -> TrainConfig:
     """Defaults per data set; ``paper-text`` uses the paper's curriculum (NBA 2 -> 10 in steps of 2);
-    ``recipe='legacy'`` applies :data:`LEGACY_PPO`, ``recipe='rllabel'`` :data:`RLLABEL_PPO`."""
+    ``recipe='legacy'`` applies :data:`LEGACY_PPO`, ``recipe='rllabel'`` :data:`RLLABEL_PPO`. The flat reward
+    settings of :data:`LEGACY_REWARD_FIELDS` are accepted and become :attr:`TrainConfig.reward` and phases."""
     from rllabel.errors import RLLabelError
 
     if recipe not in RECIPES:
@@ -184,12 +240,20 @@ def train_config(dataset: str, preset: str = "faithful", recipe: str = "mlagents
     if preset == "paper-text":
         cfg = replace(cfg, curriculum=((0.0, 4), (0.2, 8), (0.4, 12), (0.6, 16), (0.8, 20)) if stu
                       else ((0.0, 2), (0.2, 4), (0.4, 6), (0.6, 8), (0.8, 10)))
-    return replace(cfg, **overrides) if overrides else cfg
+    legacy = {k: overrides.pop(k) for k in LEGACY_REWARD_FIELDS if k in overrides}
+    if legacy:
+        reward, phases = reward_from_legacy(legacy)
+        overrides["reward"] = {**overrides.get("reward", {}), **reward}
+        overrides["phases"] = tuple(overrides.get("phases", ())) + phases
+    cfg = replace(cfg, **overrides) if overrides else cfg
+    _check_weights(cfg.reward, cfg.phases)
+    return cfg
 
 
 def config_from_dict(t: dict) -> TrainConfig:
     """A :class:`TrainConfig` from a run's ``config.json`` ``train`` entry; a run recorded before a field existed
-    gets the value it actually ran with (:data:`LEGACY_PPO` for the PPO settings, older model defaults)."""
+    gets the value it actually ran with (:data:`LEGACY_PPO` for the PPO settings, older model defaults, the flat
+    reward weights as :attr:`TrainConfig.reward` and phases)."""
     t = dict(t)
     legacy = "buffer_size" not in t
     known = set(TrainConfig.__dataclass_fields__)
@@ -199,6 +263,10 @@ def config_from_dict(t: dict) -> TrainConfig:
                 t[k] = v
     t.setdefault("ratio", "joint")  # runs recorded before the field existed used the joint ratio
     t["model"] = ModelConfig.from_dict(t.get("model", {}))
+    if "reward" not in t:
+        t["reward"], t["phases"] = reward_from_legacy(t)
+    else:
+        t["phases"] = tuple(p if isinstance(p, Phase) else Phase(**p) for p in t.get("phases", ()))
     for k in ("curriculum",):
         if k in t:
             t[k] = tuple(tuple(c) for c in t[k])
@@ -206,6 +274,28 @@ def config_from_dict(t: dict) -> TrainConfig:
         if k in t:
             t[k] = tuple(t[k])
     return TrainConfig(**{k: v for k, v in t.items() if k in known})
+
+
+def active_phases(cfg: TrainConfig, step: int) -> list:
+    """The phases that have begun by ``step``, in order of their start."""
+    return sorted((p for p in cfg.phases if p.start(cfg.total_steps) <= step), key=lambda p: p.start(cfg.total_steps))
+
+
+def reward_terms_at(cfg: TrainConfig, step: int) -> dict:
+    """The training reward's overrides in force at ``step``: the run's, then each begun phase's."""
+    terms = dict(cfg.reward)
+    for p in active_phases(cfg, step):
+        terms.update(p.reward)
+    return terms
+
+
+def schedule_fraction(cfg: TrainConfig, step: int) -> float:
+    """How far the schedules have decayed at ``step``: over the last begun phase's length, else the run's."""
+    length = cfg.schedule_steps or cfg.total_steps
+    for p in active_phases(cfg, step):
+        if p.schedule_steps:
+            length = p.schedule_steps
+    return step / max(length, 1)
 
 
 def linear(start: float, end: float | None, fraction: float) -> float:

@@ -1,20 +1,18 @@
 """PPO for label placement, assembled from TorchRL's pieces (Collector, GAE estimates, ClipPPOLoss).
 
-The loop in one function (``train``): collect ``num_envs x horizon`` decisions with the stochastic actor,
-compute GAE per agent, keep only the agent-steps of present, controlled labels (padded slots and labels
-outside the curriculum are masked out of the loss and of advantage normalisation), run a few epochs of
-clipped-PPO minibatch updates, and every few iterations score the deterministic policy on the validation
-scenes, keeping the best checkpoint. Checkpoints are written atomically; ``resume`` continues a killed run
-from its last checkpoint; Ctrl-C saves one before exiting.
+``train`` reads as the loop it runs: build the task and the learner (:mod:`rllabel.training.task`,
+:mod:`rllabel.training.update`), restore a checkpoint when resuming, then repeat: collect ``num_envs x
+horizon`` decisions with the stochastic actor, compute GAE per agent (:func:`masked_gae`), keep the agent-steps
+of present, controlled labels, update (:func:`ppo_update`), and every few updates score the deterministic
+policy on the validation scenes, keeping the best. The run folder (:mod:`rllabel.training.run_folder`) owns the
+files: atomic checkpoints, ``progress.csv`` and TensorBoard, and Ctrl-C / SIGTERM handling.
 """
 
 from __future__ import annotations
 
-import csv
+import copy
 import json
 import math
-import os
-import signal
 import sys
 import time
 from dataclasses import asdict, replace
@@ -23,11 +21,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from tensordict import TensorDict
-from torchrl.collectors import Collector
-from torchrl.objectives import ClipPPOLoss
 
-from rllabel.data.augment import training_scenes
-from rllabel.envs import config_for, make_env, split_indices
 from rllabel.envs.config import RewardConfig
 from rllabel.errors import RLLabelError
 from rllabel.evaluation.quick import run_quick
@@ -36,61 +30,15 @@ from rllabel.geometry.metrics import objective
 from rllabel.models.policy import (LearnedPolicy, ModelConfig, actor_net, dims_from_env, make_actor,
                                    TRAINING_FORMAT, load_checkpoint, make_critic, policy_state, read_torch_file)
 from rllabel.profiles import profile
-from rllabel.training.advantages import KEYS, masked_gae
-from rllabel.training.config import TrainConfig, controlled_at, schedules
+from rllabel.training.advantages import masked_gae
+from rllabel.training.config import (TrainConfig, config_from_dict, controlled_at, reward_from_legacy,
+                                     reward_terms_at, schedule_fraction, schedules)
+from rllabel.training.run_folder import (BEST_FILE, STATE_FILE, Interrupts, ProgressLog, RunFolder, atomic_save)
+from rllabel.training.task import (EnvFactory, TrainingTask, agent_dones, build_task, make_collector,  # noqa: F401
+                                   resolve_device)
+from rllabel.training.update import Learner, explained_variance, make_learner, ppo_update  # noqa: F401
 
-STATE_FILE = "checkpoint.pt"
-BEST_FILE = "best.pt"
-
-
-def atomic_save(obj, path: Path) -> None:
-    """Write to a temporary file, then rename: a crash never leaves a half-written checkpoint."""
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
-
-
-def _agent_dones(data: TensorDict) -> None:
-    """Per-agent done/terminated [B, T, M, 1]: the episode's, or the label's object leaving the scene."""
-    mask = data["agents", "mask"]
-    next_mask = data["next", "agents", "mask"]
-    done = data["next", "done"].unsqueeze(-2).expand(*mask.shape, 1)
-    term = data["next", "terminated"].unsqueeze(-2).expand(*mask.shape, 1)
-    left = (mask & ~next_mask).unsqueeze(-1)
-    data.set(("next", "agents", "done"), done | left)
-    data.set(("next", "agents", "terminated"), term | left)
-
-
-class EnvFactory:
-    """Builds a training environment inside a collector worker process (picklable: data loaded there)."""
-
-    def __init__(self, dataset_name: str, num_envs: int, seed: int, config, augment: tuple[str, ...] = (),
-                 extra_train: str = ""):
-        self.dataset_name, self.num_envs, self.seed, self.config = dataset_name, num_envs, seed, config
-        self.augment, self.extra_train = augment, extra_train
-
-    def __call__(self):
-        from rllabel.data import load_dataset
-
-        torch.set_num_threads(1)
-        dataset = training_scenes(load_dataset(self.dataset_name), self.extra_train, self.augment)
-        return make_env(dataset, "train", num_envs=self.num_envs, seed=self.seed, config=self.config)
-
-
-def make_collector(dataset, env, actor, env_cfg, cfg: TrainConfig):
-    """TorchRL's single-process ``Collector``, or a ``MultiSyncCollector`` over ``cfg.workers`` processes."""
-    frames = cfg.num_envs * cfg.horizon
-    if cfg.workers <= 1:
-        return Collector(env, actor, frames_per_batch=frames, total_frames=-1, auto_register_policy_transforms=False)
-    from torchrl.collectors import MultiSyncCollector
-
-    if len({n for _, n in cfg.curriculum}) > 1:
-        raise RLLabelError("collection in several processes cannot follow the curriculum; add --no-curriculum")
-    if cfg.num_envs % cfg.workers:
-        raise RLLabelError(f"--num-envs {cfg.num_envs} must be a multiple of --workers {cfg.workers}")
-    factories = [EnvFactory(dataset.name, cfg.num_envs // cfg.workers, cfg.seed + 1000 * i, env_cfg, cfg.augment,
-                            cfg.extra_train) for i in range(cfg.workers)]
-    return MultiSyncCollector(factories, actor, frames_per_batch=frames, total_frames=-1)
+_agent_dones = agent_dones  # the name older scripts import
 
 
 def validation_score(dataset, actor, env_cfg, scene_ids) -> dict:
@@ -119,18 +67,10 @@ registers 'distill', the look-ahead teacher's DAgger passes); each is called as
 
 
 def faithful_config(env_cfg):
-    """The paper's task for scoring: rllabel's reward variants off, the authors' fixed viewpoint."""
-    paper = RewardConfig()
-    return replace(env_cfg, reward=replace(env_cfg.reward, offset_path_penalty=0.0, label_path_penalty=0.0,
-                                           occlusion_penalty=paper.occlusion_penalty,
-                                           crossing_penalty=paper.crossing_penalty), yaw_range=(0.0, 0.0),
-                   pitch_range=(45.0, 45.0), initial_offset=0.0)
-
-
-def explained_variance(value: torch.Tensor, target: torch.Tensor) -> float:
-    """1 - Var(target - value) / Var(target): how much of the return the critic explains (1 = all)."""
-    var = float(target.var())
-    return float("nan") if var == 0 else 1.0 - float((target - value).var()) / var
+    """The paper's task for an environment configuration: the paper's occlusion and crossing terms, no DIST
+    pricing, the authors' fixed viewpoint, starts above the objects (the data set's movement term is kept)."""
+    paper = RewardConfig(movement_penalty=env_cfg.reward.movement_penalty)
+    return replace(env_cfg, reward=paper, yaw_range=(0.0, 0.0), pitch_range=(45.0, 45.0), initial_offset=0.0)
 
 
 def policy_env(env_cfg, dataset=None) -> dict:
@@ -148,346 +88,390 @@ def init_from_checkpoint(actor, critic, cfg: TrainConfig, dims, log=print) -> No
     """Load ``cfg.init_from``'s actor (and critic, where the file has one) into the fresh networks."""
     state = load_checkpoint(cfg.init_from)
     if list(state.get("dims", [])) != list(dims) or ModelConfig.from_dict(state.get("model", {})) != cfg.model:
-        raise RLLabelError(f"--init-from {cfg.init_from} has a different model or observation "
-                           f"({state.get('dims')}, {state.get('model')}); give the same --embed/--hidden")
+        raise RLLabelError(f"ppo.init_from {cfg.init_from} has a different model or observation "
+                           f"({state.get('dims')}, {state.get('model')}); give the same [model] widths")
     actor.load_state_dict(state["actor"])
     if isinstance(state.get("critic"), dict):
         critic.load_state_dict(state["critic"])
     log(f"PPO starts from the policy in {cfg.init_from}" + ("" if "critic" in state else " (fresh critic)"))
 
 
-def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress: bool = True,
-          log=print, tensorboard: bool = True, profile_env: bool = False) -> dict:
-    """Train a policy on ``dataset``'s train scenes; returns a summary (also written to ``summary.json``).
+# --- resuming ----------------------------------------------------------------------------------------------
+def saved_train_config(saved: dict, cfg: TrainConfig) -> TrainConfig:
+    """The configuration a training checkpoint was written with (older ones: their flat reward settings)."""
+    if isinstance(saved.get("train_config"), dict):
+        return config_from_dict(saved["train_config"])
+    reward, phases = reward_from_legacy(saved)
+    return replace(cfg, reward=reward, phases=phases, augment=tuple(saved.get("augment", ())),
+                   extra_train=saved.get("extra_train", ""))
 
-    ``profile_env`` (one collector in this process only) also logs how much of each collection the
-    simulation's step and its observation took (``time/env_step_s``, ``time/observation_s``), so that
-    ``rllabel bench train`` can split collection into simulation and the actor's inference.
-    """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    # Extra and augmented scenes join the train split only; validation scenes keep their indices.
-    dataset = training_scenes(dataset, cfg.extra_train, cfg.augment)
-    torch.set_num_threads(cfg.threads)
-    torch.manual_seed(cfg.seed)
-    residual = profile(dataset).key if cfg.residual else None
-    if cfg.teacher_passes and not cfg.residual:
-        raise RLLabelError("the look-ahead teacher corrects the force baseline: --teacher-passes needs --residual")
-    env_cfg = config_for(dataset, yaw_range=cfg.yaw_range, pitch_range=cfg.pitch_range, residual_force=residual,
-                         residual_dead_band=cfg.residual_dead_band if residual else 0.0)
-    if not cfg.crossing_weight > 0:
-        raise RLLabelError(f"the crossing weight must be positive, not {cfg.crossing_weight}")
-    late_terms = (cfg.offset_path_penalty, cfg.label_path_penalty, cfg.crossing_weight)
-    unpriced_reward = env_cfg.reward
-    if late_terms != (0.0, 0.0, 1.0):
-        env_cfg = replace(env_cfg, reward=replace(
-            env_cfg.reward, offset_path_penalty=cfg.offset_path_penalty, label_path_penalty=cfg.label_path_penalty,
-            crossing_penalty=env_cfg.reward.crossing_penalty * cfg.crossing_weight))
-        if cfg.offset_path_penalty_from and cfg.workers > 1:
-            raise RLLabelError("collection in several processes cannot switch reward variants on late; "
-                               "drop --workers or --path-penalty-from")
-    if cfg.overlap_feature:
-        env_cfg = replace(env_cfg, observation=replace(env_cfg.observation, overlap=True))
-    if cfg.occlusion_weight != 1.0:
-        if not cfg.occlusion_weight > 0:
-            raise RLLabelError(f"the occlusion weight must be positive, not {cfg.occlusion_weight}")
-        env_cfg = replace(env_cfg, reward=replace(env_cfg.reward,
-                                                  occlusion_penalty=env_cfg.reward.occlusion_penalty * cfg.occlusion_weight))
-    # Only the training environment has exploring starts; validation and scoring start above the objects.
-    train_env_cfg = replace(env_cfg, initial_offset=cfg.initial_offset)
-    val_ids = split_indices(dataset, "val")
-    env = make_env(dataset, "train", num_envs=cfg.num_envs, seed=cfg.seed, config=train_env_cfg,
-                   action_clip=cfg.model.action_clip)
-    unpriced_train_cfg = replace(train_env_cfg, reward=replace(
-        train_env_cfg.reward, offset_path_penalty=0.0, label_path_penalty=0.0,
-        crossing_penalty=unpriced_reward.crossing_penalty))
 
-    def price_from(step: int) -> None:
-        """Switch the training scenes' late reward variants on once ``step`` reaches ``cfg.offset_path_penalty_from``."""
-        env.world.config = train_env_cfg if step >= cfg.offset_path_penalty_from else unpriced_train_cfg
+def check_resumable(saved, ckpt_path: Path, cfg: TrainConfig, dims) -> None:
+    """A checkpoint resumes only into the configuration it was trained with, up to its step."""
+    if not isinstance(saved, dict) or saved.get("format") != TRAINING_FORMAT:
+        raise RLLabelError(f"{ckpt_path} is not an rllabel training checkpoint; start a new --out")
+    if saved.get("critic_lookahead"):
+        raise RLLabelError(f"{ckpt_path} was trained with rllabel's retired asymmetric critic (critic "
+                           "look-ahead); it cannot be resumed, start a new --out")
+    # Compared as configurations: a checkpoint written before a model field existed has that field's old value.
+    if saved.get("dims") != list(dims) or ModelConfig.from_dict(saved.get("model") or {}) != cfg.model:
+        raise RLLabelError(f"{ckpt_path} was trained with a different model or observation; start a new --out")
+    before = saved_train_config(saved, cfg)
+    for name, what in (("extra_train", "extra train scenes"), ("augment", "augmentation")):
+        if getattr(before, name) != getattr(cfg, name):
+            raise RLLabelError(f"{ckpt_path} was trained with {what} {getattr(before, name)!r}, not "
+                               f"{getattr(cfg, name)!r}; resume with the run's own settings or start a new --out")
+    step = int(saved["step"])
+    starts = {0} | {p.start(c.total_steps) for c in (before, cfg) for p in c.phases}
+    for at in sorted(s for s in starts if s < step):
+        if reward_terms_at(before, at) != reward_terms_at(cfg, at):
+            raise RLLabelError(
+                f"{ckpt_path} was trained with the reward terms {reward_terms_at(before, at)} at step {at:,}; a "
+                f"resumed run can change the reward only from its step on: add a phase at_step = {step} "
+                f"(the --path-penalty-from {step} of older rllabel)")
 
-    dims = dims_from_env(env)
-    if cfg.ratio not in ("joint", "per-component"):
-        raise RLLabelError(f"unknown PPO ratio {cfg.ratio!r}; expected 'joint' or 'per-component'")
-    if cfg.ratio == "per-component" and cfg.model.head != "clipped-normal":
-        raise RLLabelError("the per-component ratio needs the Gaussian head (clipped-normal)")
-    actor = make_actor(*dims, cfg.model, per_component_log_prob=cfg.ratio == "per-component")
-    critic = make_critic(dims[0], dims[1], cfg.model)
-    # ML-Agents weighs the entropy averaged over the action's components; TorchRL's IndependentNormal sums them.
-    # With the per-component ratio, TorchRL averages both the surrogate and the entropy over the components
-    # where ML-Agents sums the surrogate: halving the entropy weight keeps ML-Agents' balance between the two.
-    entropy_per_component = 1.0 / dims[2] if cfg.model.head == "clipped-normal" else 1.0
-    loss = ClipPPOLoss(actor, critic, clip_epsilon=cfg.clip, entropy_coeff=cfg.entropy * entropy_per_component,
-                       critic_coeff=cfg.value_coef, loss_critic_type=cfg.value_loss,
-                       clip_value=cfg.clip if cfg.clip_value else None, normalize_advantage=False)
-    loss.set_keys(**KEYS)
-    optim = torch.optim.Adam(loss.parameters(), lr=cfg.lr)
-    state = {"step": 0, "iteration": 0, "best": math.inf, "wall_s": 0.0, "history": []}
-    ckpt_path = out / STATE_FILE
-    saved: dict = {}
-    resume_distillation = resume and not ckpt_path.is_file() and (out / "distill.pt").is_file()
-    if resume_distillation:
-        log(f"resuming the distillation saved in {out / 'distill.pt'}")
-    elif resume:
-        if not ckpt_path.is_file():
-            raise RLLabelError(f"nothing to resume in {out}: {STATE_FILE} not found")
-        saved = read_torch_file(ckpt_path, "training checkpoint")
-        if not isinstance(saved, dict) or saved.get("format") != TRAINING_FORMAT:
-            raise RLLabelError(f"{ckpt_path} is not an rllabel training checkpoint; start a new --out")
-        if saved.get("critic_lookahead"):
-            raise RLLabelError(f"{ckpt_path} was trained with rllabel's retired asymmetric critic (critic "
-                               "look-ahead); it cannot be resumed, start a new --out")
-        # Compared as configurations: a checkpoint written before a model field existed has that field's old value.
-        if saved.get("dims") != list(dims) or ModelConfig.from_dict(saved.get("model") or {}) != cfg.model:
-            raise RLLabelError(f"{ckpt_path} was trained with a different model or observation; start a new --out")
-        if saved.get("extra_train", "") != cfg.extra_train:
-            raise RLLabelError(f"{ckpt_path} was trained with extra train scenes {saved.get('extra_train', '')!r}, "
-                               f"not {cfg.extra_train!r}; resume with the run's own settings or start a new --out")
-        pricing = (float(saved.get("offset_path_penalty", 0.0)), float(saved.get("label_path_penalty", 0.0)),
-                   float(saved.get("crossing_weight", 1.0)), int(saved.get("offset_path_penalty_from", 0)))
-        if pricing != (*late_terms, cfg.offset_path_penalty_from) and cfg.offset_path_penalty_from < saved["step"]:
-            raise RLLabelError(f"{ckpt_path} was trained with offset path penalty {pricing[0]}, label path penalty "
-                               f"{pricing[1]} and crossing weight {pricing[2]} from step {pricing[3]:,}; a resumed "
-                               "run can change these only from its step on: add "
-                               f"--path-penalty-from {saved['step']}")
-        if tuple(saved.get("augment", ())) != tuple(cfg.augment):
-            raise RLLabelError(f"{ckpt_path} was trained with augmentation {list(saved.get('augment', ()))}, "
-                               f"not {list(cfg.augment)}; resume with the run's own settings or start a new --out")
-        actor.load_state_dict(saved["actor"])
-        critic.load_state_dict(saved["critic"])
-        optim.load_state_dict(saved["optim"])
-        state.update({k: saved[k] for k in ("step", "iteration", "best", "wall_s")})
-        torch.set_rng_state(saved["torch_rng"])
-        env.world.rng.bit_generator.state = json.loads(saved["np_rng"])
-        log(f"resumed from {ckpt_path} at step {state['step']:,} (iteration {state['iteration']})")
-    with open(out / "config.json", "w") as f:
-        json.dump({"dataset": dataset.name, "profile": profile(dataset).key, "train": cfg.to_dict(),
-                   "env": env_cfg.to_dict()}, f, indent=1)
 
-    def save_state():
-        atomic_save({
-            "format": TRAINING_FORMAT, "dims": list(dims), "model": asdict(cfg.model),
-            "actor": actor.state_dict(), "critic": critic.state_dict(), "optim": optim.state_dict(),
-            "step": state["step"], "iteration": state["iteration"], "best": state["best"],
-            "wall_s": state["wall_s"], "torch_rng": torch.get_rng_state(),
-            "np_rng": json.dumps(env.world.rng.bit_generator.state),
-            "augment": list(cfg.augment), "extra_train": cfg.extra_train,
-            "offset_path_penalty": cfg.offset_path_penalty, "label_path_penalty": cfg.label_path_penalty,
-            "crossing_weight": cfg.crossing_weight, "offset_path_penalty_from": cfg.offset_path_penalty_from,
-            "warm_start_done": state["warm_start_done"],
-        }, ckpt_path)
+def restore(learner: Learner, env, out: RunFolder, cfg: TrainConfig, dims, state: dict, log) -> dict:
+    """Load the last checkpoint into the learner and the environment's random state; returns it."""
+    saved = read_torch_file(out.checkpoint, "training checkpoint")
+    check_resumable(saved, out.checkpoint, cfg, dims)
+    learner.actor.load_state_dict(saved["actor"])
+    learner.critic.load_state_dict(saved["critic"])
+    learner.optim.load_state_dict(saved["optim"])
+    state.update({k: saved[k] for k in ("step", "iteration", "best", "wall_s")})
+    torch.set_rng_state(saved["torch_rng"])
+    env.world.rng.bit_generator.state = json.loads(saved["np_rng"])
+    log(f"resumed from {out.checkpoint} at step {state['step']:,} (iteration {state['iteration']})")
+    return saved
 
+
+def save_state(out: RunFolder, learner: Learner, env, cfg: TrainConfig, dims, state: dict, recipe_text) -> None:
+    """The training checkpoint ``--resume`` continues from (written after every update)."""
+    atomic_save({
+        "format": TRAINING_FORMAT, "dims": list(dims), "model": asdict(cfg.model),
+        "actor": learner.actor.state_dict(), "critic": learner.critic.state_dict(),
+        "optim": learner.optim.state_dict(), "step": state["step"], "iteration": state["iteration"],
+        "best": state["best"], "wall_s": state["wall_s"], "torch_rng": torch.get_rng_state(),
+        "np_rng": json.dumps(env.world.rng.bit_generator.state), "augment": list(cfg.augment),
+        "extra_train": cfg.extra_train, "train_config": cfg.to_dict(), "recipe": recipe_text or "",
+        "warm_start_done": state["warm_start_done"],
+    }, out.checkpoint)
+
+
+# --- before PPO ---------------------------------------------------------------------------------------------
+def prepare_networks(task: TrainingTask, learner: Learner, cfg: TrainConfig, dims, out: RunFolder, state: dict,
+                     saved: dict, resume: bool, log) -> None:
+    """Fresh weights' starting point: ``init_from``, the input statistics, the warm start, the teacher."""
+    actor, critic, dataset = learner.actor, learner.critic, task.dataset
     if cfg.init_from and not resume:
         init_from_checkpoint(actor, critic, cfg, dims, log)
     elif cfg.model.input_norm and not resume:  # a resumed run's statistics come back with its weights
         from rllabel.training.warm_start import observation_stats
 
-        stats = observation_stats(dataset, env_cfg, seed=cfg.seed)
+        stats = observation_stats(dataset, task.reward_at(0), seed=cfg.seed)
         for net in (actor_net(actor), critic.module):
             net.encoder.set_input_norm(*stats)
         log("input standardisation fixed from the tuned force baseline's observations on the train scenes")
     # Behaviour-cloning updates still to do: all of them in a new run, the rest after an interrupted one.
-    state["warm_start_done"] = int(saved.get("warm_start_done", cfg.warm_start_steps)) if resume and ckpt_path.is_file() else 0
-    remaining = cfg.warm_start_steps - state["warm_start_done"]
-    if cfg.warm_start_steps and remaining > 0:
-        from rllabel.training.warm_start import warm_start
-
-        if state["warm_start_done"]:
-            log(f"continuing the warm start after update {state['warm_start_done']} of {cfg.warm_start_steps}")
-        state["warm_start"] = warm_start(dataset, actor, critic, env_cfg, cfg.gamma, remaining, seed=cfg.seed, log=log)
-        state["warm_start_done"] += state["warm_start"]["updates"]
-        if state["warm_start"].get("interrupted"):  # Ctrl-C: keep what was learnt, --resume continues it
-            save_state()
-            log(f"interrupted during the warm start: checkpoint saved after update {state['warm_start_done']} of "
-                f"{cfg.warm_start_steps} in {ckpt_path}; continue with --resume {out}")
-            raise KeyboardInterrupt
-        if not cfg.residual:  # explore around the imitated policy, not away from it
-            with torch.no_grad():
-                actor_net(actor).log_std.fill_(cfg.warm_start_log_std)
-        atomic_save(policy_state(actor, dims, cfg.model, dataset.name, {"train": {"step": 0, "warm_start": True},
-                                                                          **policy_env(env_cfg, dataset)}),
-                    out / "warm_start.pt")
+    state["warm_start_done"] = int(saved.get("warm_start_done", cfg.warm_start_steps)) if saved else 0
+    if cfg.warm_start_steps and cfg.warm_start_steps > state["warm_start_done"]:
+        run_warm_start(task, learner, cfg, dims, out, state, log)
     if cfg.teacher_passes:
         if "distill" not in PRE_PPO_HOOKS:
-            raise RLLabelError("--teacher-passes is rllabel's distillation experiment: import rllabel.experiments "
+            raise RLLabelError("teacher_passes is rllabel's distillation experiment: import rllabel.experiments "
                                "(the rllabel command does) to enable it")
-        state["distill"] = PRE_PPO_HOOKS["distill"](dataset, actor, critic, env_cfg, cfg, dims, out, state, log)
-        save_state()
+        state["distill"] = PRE_PPO_HOOKS["distill"](task.dataset, actor, critic, task.reward_at(0), cfg, dims,
+                                                    out.path, state, log)
+        save_state(out, learner, task.env, cfg, dims, state, None)
+
+
+def run_warm_start(task: TrainingTask, learner: Learner, cfg: TrainConfig, dims, out: RunFolder, state: dict,
+                   log) -> None:
+    """Behaviour cloning of the tuned force baseline before PPO (resumable after Ctrl-C)."""
+    from rllabel.training.warm_start import warm_start
+
+    if state["warm_start_done"]:
+        log(f"continuing the warm start after update {state['warm_start_done']} of {cfg.warm_start_steps}")
+    remaining = cfg.warm_start_steps - state["warm_start_done"]
+    env_cfg = task.reward_at(0)
+    state["warm_start"] = warm_start(task.dataset, learner.actor, learner.critic, env_cfg, cfg.gamma, remaining,
+                                     seed=cfg.seed, log=log)
+    state["warm_start_done"] += state["warm_start"]["updates"]
+    if state["warm_start"].get("interrupted"):  # Ctrl-C: keep what was learnt, --resume continues it
+        save_state(out, learner, task.env, cfg, dims, state, None)
+        log(f"interrupted during the warm start: checkpoint saved after update {state['warm_start_done']} of "
+            f"{cfg.warm_start_steps} in {out.checkpoint}; continue with --resume {out.path}")
+        raise KeyboardInterrupt
+    if not cfg.residual:  # explore around the imitated policy, not away from it
+        with torch.no_grad():
+            actor_net(learner.actor).log_std.fill_(cfg.warm_start_log_std)
+    atomic_save(policy_state(learner.actor, dims, cfg.model, task.dataset.name,
+                             {"train": {"step": 0, "warm_start": True}, **policy_env(env_cfg, task.dataset)}),
+                out.file("warm_start.pt"))
+
+
+# --- the loop -----------------------------------------------------------------------------------------------
+class Rollout:
+    """Sums over the collections of one update: reward per term, occlusions and crossings per agent-step."""
+
+    TERMS = ("occlusion", "crossing", "movement")
+
+    def __init__(self):
+        self.sums = {k: 0.0 for k in ("reward", "occlusions", "crossings", "agent_steps", *self.TERMS)}
+
+    def add(self, data: TensorDict, mask: torch.Tensor) -> None:
+        valid = mask.unsqueeze(-1).float()
+        agents = data["next", "agents"]
+        self.sums["reward"] += float((agents["reward"] * valid).sum())
+        self.sums["occlusions"] += float((agents["info", "occlusions"] * valid).sum())
+        self.sums["crossings"] += float((agents["info", "crossings"] * valid).sum())
+        for t in self.TERMS:
+            self.sums[t] += float((agents["reward_terms", t] * valid).sum())
+        self.sums["agent_steps"] += float(valid.sum())
+
+    def row(self, steps_per_decision: int) -> dict:
+        n = max(self.sums["agent_steps"], 1.0)
+        return {"train/reward": self.sums["reward"] / n,
+                "train/occlusions": self.sums["occlusions"] / n / steps_per_decision,
+                "train/crossings": self.sums["crossings"] / n / steps_per_decision,
+                **{f"reward/{t}": self.sums[t] / n for t in self.TERMS}}
+
+
+def next_boundary(cfg: TrainConfig, step: int) -> int:
+    """The run's end or the next phase's start after ``step``: an update never crosses one."""
+    starts = [p.start(cfg.total_steps) for p in cfg.phases]
+    return min([s for s in starts if s > step] + [cfg.total_steps])
+
+
+def gather(task: TrainingTask, gae_critic, data: TensorDict, cfg: TrainConfig, rollout: Rollout) -> TensorDict:
+    """One collection -> the agent-steps of present, controlled labels, with their advantages."""
+    if data.batch_dims > 2:  # several workers: [workers, envs, time] -> [envs, time]
+        data = data.reshape(-1, data.shape[-1])
+    agent_dones(data)
+    mask = data["agents", "mask"]
+    data.set(("next", "agents", "reward"), data["next", "agents", "reward"] * cfg.reward_scale)
+    masked_gae(data, gae_critic, cfg.gamma, cfg.lmbda)  # TorchRL's GAE, the critic only where it counts
+    rollout.add(data, mask)
+    return TensorDict({"agents": data["agents"][mask]}, batch_size=[int(mask.sum())])
+
+
+def validate(task: TrainingTask, actor, cfg: TrainConfig, dims, state: dict, out: RunFolder, row: dict) -> None:
+    """Score the deterministic policy on the validation scenes; keep it in ``best.pt`` when it is the best."""
+    t_eval = time.perf_counter()
+    val = validation_score(task.dataset, actor, task.scoring, task.val_ids)
+    row.update({f"val/{k}": v for k, v in val.items()})
+    row["train_scenes/reward"] = validation_score(task.dataset, actor, task.scoring, task.train_ids)["reward"]
+    row["eval_s"] = round(time.perf_counter() - t_eval, 1)
+    if val["objective"] < state["best"]:
+        state["best"] = val["objective"]
+        atomic_save(policy_state(actor, dims, cfg.model, task.dataset.name, {
+            "critic": state["gae_critic"].state_dict(), **policy_env(task.reward_at(state["step"]), task.dataset),
+            "train": {"step": state["step"], "iteration": state["iteration"], "seed": cfg.seed,
+                      "wall_s": state["wall_s"], "val": val, "config": cfg.to_dict(),
+                      "recipe": state.get("recipe_text") or ""}}), out.best)
+
+
+VAL_FIELDS = [f"val/{k}" for k in ("OCC", "INT", "DIST_m", "objective", "reward")] + ["train_scenes/reward", "eval_s"]
+
+
+def update_row(learner: Learner, stats: dict, sched: dict, state: dict, n: int, t_iter: float, timing: dict,
+               rollout: Rollout, task: TrainingTask) -> dict:
+    """One ``progress.csv`` row: throughput, rollout means per reward term, the update's losses and timings."""
+    speed = n / max(time.perf_counter() - t_iter, 1e-9) if state["iteration"] == 1 else \
+        state["step"] / max(state["wall_s"], 1e-9)
+    return {"step": state["step"], "iteration": state["iteration"], "wall_s": round(state["wall_s"], 1),
+            "steps_per_s": round(speed, 1), **rollout.row(task.env.config.physics_steps_per_decision),
+            "train/controlled": task.env.world.num_controlled, "train/lr": sched["lr"], "train/clip": sched["clip"],
+            "train/entropy_coef": sched["entropy"],
+            "train/log_std": float(actor_net(learner.actor).log_std.detach().mean()),
+            **{f"train/{k}": v for k, v in stats.items()}, **{f"time/{k}": round(v, 4) for k, v in timing.items()}}
+
+
+def collect_actor_for(learner: Learner):
+    """The actor the collector runs on the CPU: the learner's own on the CPU, else a CPU copy synced per update."""
+    if learner.device.type == "cpu":
+        return learner.actor, learner.critic
+    return copy.deepcopy(learner.actor).cpu(), copy.deepcopy(learner.critic).cpu()
+
+
+def learner_on(learner: Learner, cfg: TrainConfig, action_dim: int, device: torch.device) -> Learner:
+    """The same learner on ``device``: networks moved, loss and optimizer rebuilt there with the state kept."""
+    if device.type == "cpu":
+        return learner
+    optim_state = learner.optim.state_dict()
+    moved = make_learner(learner.actor.to(device), learner.critic.to(device), cfg, action_dim, device)
+    moved.optim.load_state_dict(optim_state)
+    return moved
+
+
+def sync_collect_actor(learner: Learner, collect_actor, gae_critic) -> None:
+    if collect_actor is not learner.actor:
+        collect_actor.load_state_dict({k: v.cpu() for k, v in learner.actor.state_dict().items()})
+        gae_critic.load_state_dict({k: v.cpu() for k, v in learner.critic.state_dict().items()})
+
+
+def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, progress: bool = True,
+          log=print, tensorboard: bool = True, profile_env: bool = False, recipe_text: str | None = None,
+          recipe_sets: list | None = None) -> dict:
+    """Train a policy on ``dataset``'s train scenes; returns a summary (also written to ``summary.json``).
+
+    ``profile_env`` (one collector in this process only) also logs how much of each collection the
+    simulation's step and its observation took (``time/env_step_s``, ``time/observation_s``), so that
+    ``rllabel bench train`` can split collection into simulation and the actor's inference. ``recipe_text`` and
+    ``recipe_sets`` (the recipe file and its ``--set`` values) are copied into the run folder and checkpoints.
+    """
+    out = RunFolder(out_dir)
+    out.path.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    if cfg.ratio not in ("joint", "per-component"):
+        raise RLLabelError(f"unknown PPO ratio {cfg.ratio!r}; expected 'joint' or 'per-component'")
+    if cfg.ratio == "per-component" and cfg.model.head != "clipped-normal":
+        raise RLLabelError("the per-component ratio needs the Gaussian head (clipped-normal)")
+    device = resolve_device(cfg.device)
+    task = build_task(dataset, cfg)
+    dims = dims_from_env(task.env)
+    actor = make_actor(*dims, cfg.model, per_component_log_prob=cfg.ratio == "per-component")
+    # The learner starts on the CPU, where the starting points (warm start, input statistics) are computed,
+    # and moves to the training device before the first update.
+    learner = make_learner(actor, make_critic(dims[0], dims[1], cfg.model), cfg, dims[2], torch.device("cpu"))
+    state = {"step": 0, "iteration": 0, "best": math.inf, "wall_s": 0.0, "history": [], "recipe_text": recipe_text}
+    saved: dict = {}
+    if resume and out.has_checkpoint():
+        saved = restore(learner, task.env, out, cfg, dims, state, log)
+    elif resume and not (out.path / "distill.pt").is_file():
+        log(f"{out.path} holds no checkpoint (the run stopped before its first update): starting it from step 0")
+    out.write_config({"dataset": task.dataset.name, "profile": profile(task.dataset).key, "train": cfg.to_dict(),
+                      "env": task.reward_at(state["step"]).to_dict(), "recipe_sets": list(recipe_sets or [])})
+    if recipe_text:
+        out.write_recipe_text(recipe_text)
+    prepare_networks(task, learner, cfg, dims, out, state, saved, bool(saved), log)
+    learner = learner_on(learner, cfg, dims[2], device)
+    collect_actor, state["gae_critic"] = collect_actor_for(learner)
+    if resume:
+        out.repair_progress()
+    loop_result = run_loop(task, learner, collect_actor, cfg, dims, out, state, resume, progress, tensorboard,
+                           profile_env, log)
+    summary = {"dataset": task.dataset.name, "steps": state["step"], "iterations": state["iteration"],
+               "wall_s": state["wall_s"], "steps_per_s": state["step"] / max(state["wall_s"], 1e-9),
+               "best_val_objective": state["best"], "interrupted": loop_result["interrupted"], "seed": cfg.seed,
+               "out": str(out.path), "warm_start_s": state.get("warm_start", {}).get("wall_s", 0.0),
+               "device": str(device)}
+    out.write_summary(summary)
+    return summary
+
+
+def run_loop(task: TrainingTask, learner: Learner, collect_actor, cfg: TrainConfig, dims, out: RunFolder,
+             state: dict, resume: bool, progress: bool, tensorboard: bool, profile_env: bool, log) -> dict:
+    """Collect, update, validate, log and checkpoint until ``total_steps`` or a signal."""
+    env = task.env
     env.world.num_controlled = controlled_at(cfg, state["step"] / max(cfg.total_steps, 1))
-    price_from(state["step"])
-    collector = make_collector(dataset, env, actor, train_env_cfg, cfg)
+    task.switch_to(state["step"])
+    collector = make_collector(task.dataset, env, collect_actor, task.reward_at(0), cfg)
     profiling = profile_env and cfg.workers <= 1
     if profiling:
         env.world.profile = {}
-    score_cfg = faithful_config(env_cfg)
-    train_ids = split_indices(dataset, "train")[:16]  # the paper's train scenes (augmented copies come after)
-    csv_path = out / "progress.csv"
-    new_csv = not csv_path.exists() or not resume
-    csv_file = open(csv_path, "w" if new_csv else "a", newline="")
-    writer = None
-    tb = None
-    if tensorboard:
-        try:
-            from torch.utils.tensorboard import SummaryWriter
-
-            tb = SummaryWriter(str(out / "tb"))
-        except Exception:  # tensorboard missing: CSV only
-            tb = None
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        # Not on a terminal (a log file), a bar would write one carriage-return update after another.
-        bar = tqdm(total=cfg.total_steps, initial=state["step"], unit="step", unit_scale=True, dynamic_ncols=True,
-                   disable=not sys.stderr.isatty())
+    logbook = ProgressLog(out, append=resume, tensorboard=tensorboard)
+    every = f"every {cfg.buffer_size:,} agent-steps or more" if cfg.buffer_size else "after every collection"
+    log(f"collecting {cfg.num_envs} scenes x {cfg.horizon} decisions per collection, an update {every}, to step "
+        f"{cfg.total_steps:,} (Ctrl-C stops and keeps the last checkpoint)")
+    bar = progress_bar(cfg, state) if progress else None
     interrupted = False
-    previous = signal.getsignal(signal.SIGINT)
-
-    def on_sigint(signum, frame):
-        nonlocal interrupted
-        interrupted = True
-
-    signal.signal(signal.SIGINT, on_sigint)
-    t_start = time.perf_counter() - state["wall_s"]
     try:
-        # --total-steps 0 after a distillation: the distilled actor is the result, no PPO.
-        pending, pending_n, t_iter = [], 0, time.perf_counter()
-        rollout = {"reward": 0.0, "occlusions": 0.0, "crossings": 0.0, "agent_steps": 0.0}
-        # Where an update's wall time goes: collection (simulation and the actor's sampling), GAE (the
-        # critic over the batch), PPO minibatch updates, and the deterministic evaluations.
-        timing = {"collect_s": 0.0, "gae_s": 0.0, "update_s": 0.0}
-        t_mark = time.perf_counter()
-        for data in (collector if state["step"] < cfg.total_steps else ()):
-            timing["collect_s"] += time.perf_counter() - t_mark
-            t_gae = time.perf_counter()
-            if data.batch_dims > 2:  # several workers: [workers, envs, time] -> [envs, time]
-                data = data.reshape(-1, data.shape[-1])
-            frac = state["step"] / cfg.total_steps
-            _agent_dones(data)
-            mask = data["agents", "mask"]
-            data.set(("next", "agents", "reward"), data["next", "agents", "reward"] * cfg.reward_scale)
-            masked_gae(data, critic, cfg.gamma, cfg.lmbda)  # TorchRL's GAE, the critic only where it counts
-            pending.append(TensorDict({"agents": data["agents"][mask]}, batch_size=[int(mask.sum())]))
-            timing["gae_s"] += time.perf_counter() - t_gae
-            pending_n += int(mask.sum())
-            info = data["next", "agents", "info"]
-            valid = mask.unsqueeze(-1).float()
-            rollout["reward"] += float((data["next", "agents", "reward"] * valid).sum())
-            rollout["occlusions"] += float((info["occlusions"] * valid).sum())
-            rollout["crossings"] += float((info["crossings"] * valid).sum())
-            rollout["agent_steps"] += float(valid.sum())
-            if pending_n < cfg.buffer_size and state["step"] + pending_n < cfg.total_steps and not interrupted:
-                t_mark = time.perf_counter()
-                continue  # ML-Agents' buffer: keep collecting with the same policy before updating
-            t_update = time.perf_counter()
-            samples = torch.cat(pending) if len(pending) > 1 else pending[0]
-            pending, pending_n = [], 0
-            adv = samples["agents", "advantage"]
-            samples.set(("agents", "advantage"), (adv - adv.mean()) / (adv.std() + 1e-8))
-            n = samples.shape[0]
-            sched = schedules(cfg, frac)
-            lr = sched["lr"]
-            for g in optim.param_groups:
-                g["lr"] = lr
-            loss.clip_epsilon.fill_(sched["clip"])
-            if cfg.clip_value:
-                loss.clip_value.fill_(sched["clip"])
-            loss.entropy_coeff.fill_(sched["entropy"] * entropy_per_component)
-            ev = explained_variance(samples["agents", "state_value"], samples["agents", "value_target"])
-            stats = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0}
-            updates = 0
-            for _ in range(cfg.epochs):
-                perm = torch.randperm(n)
-                for s in range(0, n, cfg.minibatch):
-                    mb = samples[perm[s:s + cfg.minibatch]]
-                    lv = loss(mb)
-                    total = lv["loss_objective"] + lv["loss_critic"] + lv["loss_entropy"]
-                    optim.zero_grad()
-                    total.backward()
-                    if cfg.max_grad_norm:
-                        torch.nn.utils.clip_grad_norm_(loss.parameters(), cfg.max_grad_norm)
-                    optim.step()
-                    for k in stats:
-                        stats[k] += float(lv[k].detach())
-                    updates += 1
-            collector.update_policy_weights_()
-            timing["update_s"] += time.perf_counter() - t_update
-            state["step"] += n
-            state["iteration"] += 1
-            state["wall_s"] = time.perf_counter() - t_start
-            env.world.num_controlled = controlled_at(cfg, state["step"] / cfg.total_steps)
-            price_from(state["step"])
-            steps_per_decision = env.config.physics_steps_per_decision
-            agent_steps = max(rollout["agent_steps"], 1.0)
-            row = {
-                "step": state["step"], "iteration": state["iteration"], "wall_s": round(state["wall_s"], 1),
-                "steps_per_s": round(n / max(time.perf_counter() - t_iter, 1e-9) if state["iteration"] == 1 else state["step"] / max(state["wall_s"], 1e-9), 1),
-                "train/reward": rollout["reward"] / agent_steps,
-                "train/occlusions": rollout["occlusions"] / agent_steps / steps_per_decision,
-                "train/crossings": rollout["crossings"] / agent_steps / steps_per_decision,
-                "train/controlled": env.world.num_controlled,
-                "train/lr": lr, "train/clip": sched["clip"], "train/entropy_coef": sched["entropy"],
-                "train/log_std": float(actor_net(actor).log_std.detach().mean()), "train/explained_variance": ev,
-                **{f"train/{k}": v / max(updates, 1) for k, v in stats.items()},
-                **{f"time/{k}": round(v, 4) for k, v in timing.items()},
-            }
-            if profiling:  # the simulation's share of this update's collections
-                prof = env.world.profile
-                row["time/env_step_s"] = round(prof.get("step_s", 0.0), 4)
-                row["time/observation_s"] = round(prof.get("observation_s", 0.0), 4)
-                env.world.profile = {}
-            rollout = {k: 0.0 for k in rollout}
-            timing = {k: 0.0 for k in timing}
-            if state["iteration"] % cfg.eval_every == 0 or state["step"] >= cfg.total_steps or interrupted:
-                t_eval = time.perf_counter()
-                val = validation_score(dataset, actor, score_cfg, val_ids)
-                row.update({f"val/{k}": v for k, v in val.items()})
-                row["train_scenes/reward"] = validation_score(dataset, actor, score_cfg, train_ids)["reward"]
-                row["eval_s"] = round(time.perf_counter() - t_eval, 1)
-                if val["objective"] < state["best"]:
-                    state["best"] = val["objective"]
-                    atomic_save(policy_state(actor, dims, cfg.model, dataset.name, {
-                        "critic": critic.state_dict(), **policy_env(env_cfg, dataset),
-                        "train": {"step": state["step"], "iteration": state["iteration"], "seed": cfg.seed,
-                                  "wall_s": state["wall_s"], "val": val}}), out / BEST_FILE)
-            if writer is None:
-                extra = [f"val/{k}" for k in ("OCC", "INT", "DIST_m", "objective", "reward")] + ["train_scenes/reward", "eval_s"]
-                writer = csv.DictWriter(csv_file, fieldnames=list(row.keys()) + [k for k in extra if k not in row],
-                                        extrasaction="ignore")
-                if new_csv:
-                    writer.writeheader()
-            writer.writerow(row)
-            csv_file.flush()
-            if tb is not None:
-                for k, v in row.items():
-                    if isinstance(v, (int, float)) and k not in ("step",):
-                        tb.add_scalar(k, v, state["step"])
-            if bar is not None:
-                bar.update(n)
-                eta = (cfg.total_steps - state["step"]) / max(state["step"] / max(state["wall_s"], 1e-9), 1e-9)
-                bar.set_postfix_str(f"reward {row['train/reward']:+.3f} occ {row['train/occlusions']:.3f} "
-                                    f"int {row['train/crossings']:.3f} labels {row['train/controlled']} "
-                                    + (f"val {row['val/objective']:.3f} " if "val/objective" in row else "")
-                                    + f"eta {eta / 60:.0f}m")
-            save_state()
-            t_iter = t_mark = time.perf_counter()
-            if interrupted:
-                log(f"interrupted: checkpoint saved at step {state['step']:,} in {ckpt_path}")
-                break
-            if state["step"] >= cfg.total_steps:
-                break
+        with Interrupts(log) as signals:
+            interrupted = loop_body(task, learner, collect_actor, collector, cfg, dims, out, state, logbook, bar,
+                                    signals, profiling, log)
+    except KeyboardInterrupt:
+        interrupted = True
+        log(f"interrupted: the last checkpoint stands in {out.path}"
+            + (f"; continue with --resume {out.path}" if out.has_checkpoint() else
+               f"; nothing was saved before the first update, --resume {out.path} starts it again"))
     finally:
-        signal.signal(signal.SIGINT, previous)
         collector.shutdown()
-        csv_file.close()
-        if tb is not None:
-            tb.close()
+        logbook.close()
         if bar is not None:
             bar.close()
-    summary = {"dataset": dataset.name, "steps": state["step"], "iterations": state["iteration"],
-               "wall_s": state["wall_s"], "steps_per_s": state["step"] / max(state["wall_s"], 1e-9),
-               "best_val_objective": state["best"], "interrupted": interrupted, "seed": cfg.seed, "out": str(out),
-               "warm_start_s": state.get("warm_start", {}).get("wall_s", 0.0)}
-    with open(out / "summary.json", "w") as f:
-        json.dump(summary, f, indent=1)
-    return summary
+    return {"interrupted": interrupted}
+
+
+def progress_bar(cfg: TrainConfig, state: dict):
+    from tqdm import tqdm
+
+    # Not on a terminal (a log file), a bar would write one carriage-return update after another.
+    return tqdm(total=cfg.total_steps, initial=state["step"], unit="step", unit_scale=True, dynamic_ncols=True,
+                disable=not sys.stderr.isatty())
+
+
+def loop_body(task, learner, collect_actor, collector, cfg, dims, out, state, logbook, bar, signals, profiling,
+              log) -> bool:
+    """The updates themselves; returns whether a signal stopped them."""
+    pending, pending_n, t_iter = [], 0, time.perf_counter()
+    t_start = time.perf_counter() - state["wall_s"]
+    rollout = Rollout()
+    # Where an update's wall time goes: collection (simulation and the actor's sampling), GAE (the critic over
+    # the batch), PPO minibatch updates, and the deterministic evaluations.
+    timing = {"collect_s": 0.0, "gae_s": 0.0, "update_s": 0.0}
+    batches = iter(collector) if state["step"] < cfg.total_steps else iter(())
+    while state["step"] < cfg.total_steps:
+        t_mark = time.perf_counter()
+        signals.collecting = True
+        try:
+            data = next(batches)
+        except KeyboardInterrupt:
+            if not pending:
+                raise
+            data = None  # a signal during collection: update on the finished collections, save, stop
+        except StopIteration:
+            break
+        finally:
+            signals.collecting = False
+        timing["collect_s"] += time.perf_counter() - t_mark
+        if data is not None:
+            t_gae = time.perf_counter()
+            pending.append(gather(task, state["gae_critic"], data, cfg, rollout))
+            pending_n += pending[-1].shape[0]
+            timing["gae_s"] += time.perf_counter() - t_gae
+        limit = next_boundary(cfg, state["step"]) - state["step"]
+        if data is not None and pending_n < min(cfg.buffer_size, limit) and not signals.requested:
+            continue  # ML-Agents' buffer: keep collecting with the same policy before updating
+        t_update = time.perf_counter()
+        samples = torch.cat(pending) if len(pending) > 1 else pending[0]
+        samples = samples[:limit]  # the run (or a phase) ends at exactly the step asked for
+        pending, pending_n = [], 0
+        sched = schedules(cfg, schedule_fraction(cfg, state["step"]))
+        stats = ppo_update(learner, samples, cfg, sched)
+        sync_collect_actor(learner, collect_actor, state["gae_critic"])
+        collector.update_policy_weights_()
+        timing["update_s"] += time.perf_counter() - t_update
+        n = samples.shape[0]
+        state["step"] += n
+        state["iteration"] += 1
+        state["wall_s"] = time.perf_counter() - t_start
+        task.env.world.num_controlled = controlled_at(cfg, state["step"] / cfg.total_steps)
+        task.switch_to(state["step"])
+        row = update_row(learner, stats, sched, state, n, t_iter, timing, rollout, task)
+        if profiling:  # the simulation's share of this update's collections
+            prof = task.env.world.profile
+            row["time/env_step_s"] = round(prof.get("step_s", 0.0), 4)
+            row["time/observation_s"] = round(prof.get("observation_s", 0.0), 4)
+            task.env.world.profile = {}
+        rollout, timing = Rollout(), {k: 0.0 for k in timing}
+        if state["iteration"] % cfg.eval_every == 0 or state["step"] >= cfg.total_steps or signals.requested:
+            validate(task, collect_actor, cfg, dims, state, out, row)
+        logbook.write(row, VAL_FIELDS, state["step"])
+        if bar is not None:
+            bar.update(n)
+            bar.set_postfix_str(bar_text(row, cfg, state))
+        save_state(out, learner, task.env, cfg, dims, state, state.get("recipe_text"))
+        t_iter = time.perf_counter()
+        if signals.requested:
+            log(f"interrupted: checkpoint saved at step {state['step']:,} in {out.checkpoint}")
+            return True
+    return False
+
+
+def bar_text(row: dict, cfg: TrainConfig, state: dict) -> str:
+    eta = (cfg.total_steps - state["step"]) / max(state["step"] / max(state["wall_s"], 1e-9), 1e-9)
+    return (f"reward {row['train/reward']:+.3f} occ {row['train/occlusions']:.3f} int {row['train/crossings']:.3f} "
+            f"labels {row['train/controlled']} " + (f"val {row['val/objective']:.3f} " if "val/objective" in row
+                                                   else "") + f"eta {eta / 60:.0f}m")

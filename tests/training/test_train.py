@@ -90,12 +90,13 @@ def test_dist_pricing_switched_on_late_reaches_the_training_reward_from_its_step
     assert third_reward("priced") < third_reward("a") - 1e-4
     assert third_reward("metric") < third_reward("a") - 1e-4
     assert third_reward("later") == pytest.approx(third_reward("a"), abs=1e-9)
-    saved = torch.load(tmp_path / "priced" / "checkpoint.pt", weights_only=True)
-    assert (saved["offset_path_penalty"], saved["offset_path_penalty_from"]) == (1.0, at)
+    saved = torch.load(tmp_path / "priced" / "checkpoint.pt", weights_only=True)["train_config"]
+    assert saved["phases"] == [{"at_step": at, "at_fraction": None, "reward": {"offset_path_penalty": 1.0},
+                                "schedule_steps": 0}]
     recorded = json.loads((tmp_path / "priced" / "config.json").read_text())["train"]
-    assert (recorded["offset_path_penalty"], recorded["offset_path_penalty_from"]) == (1.0, at)
-    saved = torch.load(tmp_path / "metric" / "checkpoint.pt", weights_only=True)
-    assert (saved["label_path_penalty"], saved["crossing_weight"], saved["offset_path_penalty_from"]) == (1.0, 3.0, at)
+    assert recorded["phases"] == saved["phases"] and recorded["reward"] == {}
+    saved = torch.load(tmp_path / "metric" / "checkpoint.pt", weights_only=True)["train_config"]
+    assert saved["phases"][0]["reward"] == pytest.approx({"label_path_penalty": 1.0, "crossing_penalty": 0.3})
 
 
 def test_occlusion_weight_changes_the_training_reward_only(tmp_path):
@@ -135,11 +136,12 @@ def test_overlap_feature_run_keeps_its_observation_for_scoring(tmp_path):
     assert np.isfinite(hm["values"]).all() and hm["values"].std() > 0
 
 
-def test_resume_without_a_checkpoint_is_a_clear_error(tmp_path):
-    from rllabel.errors import RLLabelError
-
-    with pytest.raises(RLLabelError, match="nothing to resume"):
-        train(crowd(), _tiny(), tmp_path / "empty", resume=True, progress=False, tensorboard=False)
+def test_resume_without_a_checkpoint_starts_the_run_from_step_zero(tmp_path):
+    """A run stopped before its first update saved nothing: resuming it is starting it (one consistent answer)."""
+    said = []
+    summary = train(crowd(), _tiny(), tmp_path / "empty", resume=True, progress=False, tensorboard=False,
+                    log=said.append)
+    assert summary["steps"] == _tiny().total_steps and any("starting it from step 0" in s for s in said)
 
 
 def test_warm_start_imitates_the_force_baseline(tmp_path):
@@ -147,21 +149,25 @@ def test_warm_start_imitates_the_force_baseline(tmp_path):
     assert (tmp_path / "warm_start.pt").is_file() and summary["steps"] > 0
 
 
+TINY_SETS = ["--set", "ppo.num_envs=2", "--set", "ppo.horizon=10", "--set", "model.embed=16", "--set",
+             "model.hidden=32"]
+
+
 def test_cli_train_runs_and_reports(tmp_path):
+    """A recipe run from the command line stops at exactly the steps asked for and records its recipe."""
     out = tmp_path / "run"
     proc = subprocess.run(
         [sys.executable, "-m", "rllabel.cli", "train", "--dataset", "synthetic-court", "--total-steps", "600",
-         "--num-envs", "2", "--horizon", "10", "--minibatch", "256", "--embed", "16", "--hidden", "32",
-         "--eval-every", "1", "--out", str(out), "--no-progress", "--controlled", "2"],
+         *TINY_SETS, "--set", "ppo.curriculum=[[0.0, 2]]", "--out", str(out), "--no-progress"],
         capture_output=True, text=True, timeout=600,
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "trained" in proc.stdout and (out / "best.pt").is_file()
-    assert json.loads((out / "summary.json").read_text())["steps"] >= 600
-    assert json.loads((out / "config.json").read_text())["train"]["curriculum"] == [[0.0, 2]]
-    both = subprocess.run([sys.executable, "-m", "rllabel.cli", "train", "--controlled", "1", "--no-curriculum",
-                           "--out", str(tmp_path / "both")], capture_output=True, text=True, timeout=120)
-    assert both.returncode == 2 and "--controlled" in both.stderr and "Traceback" not in both.stderr
+    assert json.loads((out / "summary.json").read_text())["steps"] == 600
+    recorded = json.loads((out / "config.json").read_text())
+    assert recorded["train"]["curriculum"] == [[0.0, 2]] and "ppo.total_steps=600" in recorded["recipe_sets"]
+    assert (out / "recipe.toml").read_text().startswith("# The recipe of rllabel's shipped NBA policy")
+    assert torch.load(out / "best.pt", weights_only=True)["train"]["config"]["total_steps"] == 600
     bad = subprocess.run([sys.executable, "-m", "rllabel.cli", "train", "--resume", str(tmp_path / "none")],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr and "nothing to resume" in bad.stderr
@@ -210,30 +216,57 @@ def test_value_heatmap_from_a_trained_checkpoint(tmp_path):
         value_heatmap(str(tmp_path / "best.pt"), ds, env_config("nba"), scene=0, label=1, step=10_000, grid=4)
 
 
+def _train_cmd(out, total):
+    return [sys.executable, "-m", "rllabel.cli", "train", "--dataset", "synthetic-court", "--total-steps", str(total),
+            *TINY_SETS, "--set", "ppo.eval_every=1000", "--set", "ppo.buffer_size=0", "--out", str(out),
+            "--no-progress"]
+
+
 def test_ctrl_c_saves_a_checkpoint_and_resume_continues(tmp_path):
     import signal
     import time
 
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "rllabel.cli", "train", "--dataset", "synthetic-court", "--total-steps", "100000000",
-           "--num-envs", "2", "--horizon", "10", "--minibatch", "256", "--embed", "16", "--hidden", "32",
-           "--buffer-size", "0", "--eval-every", "1000", "--out", str(out), "--no-progress"]
-    # --buffer-size 0: an update (and a checkpoint) after every small collection, not after 204,800 steps.
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # ppo.buffer_size=0: an update (and a checkpoint) after every small collection, not after 204,800 steps.
+    proc = subprocess.Popen(_train_cmd(out, 100_000_000), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 300
     while not (out / "checkpoint.pt").exists() and time.time() < deadline and proc.poll() is None:
         time.sleep(0.5)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=300)
-    assert proc.returncode == 0, stderr[-2000:]
-    assert "interrupted: checkpoint saved" in stderr and "Traceback" not in stderr
+    assert proc.returncode == 130, stderr[-2000:]
+    assert "Ctrl-C" in stderr and "Traceback" not in stderr and f"--resume {out}" in stdout + stderr
     step = torch.load(out / "checkpoint.pt", weights_only=True)["step"]
     assert step > 0
-    resumed = subprocess.run(cmd[:cmd.index("--total-steps") + 1] + [str(step + 100)] + cmd[cmd.index("--total-steps") + 2:-3]
-                             + ["--resume", str(out), "--no-progress"], capture_output=True, text=True, timeout=300)
+    resumed = subprocess.run([sys.executable, "-m", "rllabel.cli", "train", "--resume", str(out), "--total-steps",
+                              str(step + 100), "--no-progress"], capture_output=True, text=True, timeout=300)
     assert resumed.returncode == 0, resumed.stderr[-2000:]
     assert f"resumed from {out / 'checkpoint.pt'} at step {step:,}" in resumed.stderr
-    assert torch.load(out / "checkpoint.pt", weights_only=True)["step"] > step
+    assert torch.load(out / "checkpoint.pt", weights_only=True)["step"] == step + 100
+
+
+def test_sigterm_during_the_first_collection_stops_at_once_and_resume_starts_again(tmp_path):
+    """SIGTERM is a Ctrl-C: said at once, the run stops within seconds during its first (long) collection,
+    and the folder it leaves is one that --resume starts again."""
+    import signal
+    import time
+
+    out = tmp_path / "run"
+    cmd = _train_cmd(out, 10_000_000) + ["--set", "ppo.num_envs=8", "--set", "ppo.horizon=2000"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while not (out / "progress.csv").exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    time.sleep(1.0)  # inside the first collection (8 scenes x 400 decisions take far longer)
+    proc.send_signal(signal.SIGTERM)
+    t_sent = time.time()
+    stdout, stderr = proc.communicate(timeout=120)
+    assert time.time() - t_sent < 30, "the run did not stop soon after SIGTERM"
+    assert proc.returncode == 130 and "SIGTERM: stopping the collection now" in stderr and "Traceback" not in stderr
+    assert not (out / "checkpoint.pt").exists() and "--resume" in stderr
+    again = subprocess.run([sys.executable, "-m", "rllabel.cli", "train", "--resume", str(out), "--total-steps", "100",
+                            "--no-progress"], capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0 and "starting it from step 0" in again.stderr, again.stderr[-2000:]
 
 
 def test_bench_train_reports_throughput():
