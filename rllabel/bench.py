@@ -466,7 +466,7 @@ def count_flops(fn, *args) -> int:
 
 
 def update_efficiency(embed: int = 64, hidden: int = 128, minibatch: int = 256, threads: int = 1,
-                      device: str = "cpu", repeats: int = 30, seed: int = 0) -> dict:
+                      device: str = "cpu", repeats: int = 30, seed: int = 0, loss_fn: str = "clipppo") -> dict:
     """Floating-point work per second of one PPO minibatch step over that of a square matmul of the same work.
 
     The step is the trainer's (``rllabel.training.ppo.train``): index a minibatch out of the buffer, run
@@ -475,8 +475,11 @@ def update_efficiency(embed: int = 64, hidden: int = 128, minibatch: int = 256, 
     counted, so it shows up as lost rate). The yardstick is ``torch.matmul`` of two n x n matrices with
     2 n^3 the same work, on the same threads and device, timed interleaved with the step so that a busy
     machine slows both alike; each is its fastest of ``repeats``. 1.0 would mean the step runs its
-    arithmetic as fast as one big matmul.
+    arithmetic as fast as one big matmul. ``loss_fn='plain'`` times the same step with the loss computed on
+    plain tensors (:mod:`rllabel.training.fast_update`, the same numbers) instead of ``ClipPPOLoss``.
     """
+    from rllabel.training import fast_update
+
     device = resolve_device(device)
     old_threads = torch.get_num_threads()
     torch.set_num_threads(threads)
@@ -484,10 +487,14 @@ def update_efficiency(embed: int = 64, hidden: int = 128, minibatch: int = 256, 
         torch.manual_seed(seed)
         actor, _, loss, optim = ppo_update_parts(embed, hidden, device)
         samples = synthetic_samples(actor, 8 * minibatch, seed=seed, device=device)
-        perm = torch.randperm(samples.shape[0])
+        perm = torch.randperm(samples.shape[0]).to(device)
+        tensors = fast_update.buffer_tensors(samples)
 
         def step(i: int) -> None:
             s = (i % 8) * minibatch
+            if loss_fn == "plain":
+                fast_update.minibatch_step(loss, optim, tensors, perm[s:s + minibatch])
+                return
             lv = loss(samples[perm[s:s + minibatch]])
             total = lv["loss_objective"] + lv["loss_critic"] + lv["loss_entropy"]
             optim.zero_grad()
@@ -518,7 +525,8 @@ def update_efficiency(embed: int = 64, hidden: int = 128, minibatch: int = 256, 
             "gflop": flops / 1e9, "step_ms": 1e3 * t_step, "gflop_per_s": flops / t_step / 1e9,
             "step_ms_median": 1e3 * float(np.median(step_s)), "matmul_ms_median": 1e3 * float(np.median(mm_s)),
             "matmul_size": size, "matmul_gflop_per_s": 2 * size ** 3 / t_mm / 1e9,
-            "update_flops_over_matmul": (flops / t_step) / (2 * size ** 3 / t_mm), "repeats": repeats}
+            "update_flops_over_matmul": (flops / t_step) / (2 * size ** 3 / t_mm), "repeats": repeats,
+            "loss_fn": loss_fn}
 
 
 def format_update_efficiency(e: dict) -> list[str]:
