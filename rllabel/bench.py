@@ -588,11 +588,11 @@ def bench_train(dataset, workers=(1, 2), iterations: int = 4, num_envs: int = 64
             wall = time.perf_counter() - t0
             import csv
 
-            log = list(csv.DictReader(open(Path(tmp) / "progress.csv")))
-        split = {k: sum(float(r[f"time/{k}"]) for r in log) for k in ("collect_s", "gae_s", "update_s")}
+            records = list(csv.DictReader(open(Path(tmp) / "progress.csv")))
+        split = {k: sum(float(r[f"time/{k}"]) for r in records) for k in ("collect_s", "gae_s", "update_s")}
         if w <= 1:  # collection = the simulation's step (its observation part apart) + the actor's inference
-            env_step = sum(float(r["time/env_step_s"]) for r in log)
-            split["observation_s"] = sum(float(r["time/observation_s"]) for r in log)
+            env_step = sum(float(r["time/env_step_s"]) for r in records)
+            split["observation_s"] = sum(float(r["time/observation_s"]) for r in records)
             split["simulation_s"] = env_step - split["observation_s"]
             split["inference_s"] = max(split["collect_s"] - env_step, 0.0)
         rows.append({"workers": w, "steps": summary["steps"], "iterations": summary["iterations"],
@@ -600,8 +600,8 @@ def bench_train(dataset, workers=(1, 2), iterations: int = 4, num_envs: int = 64
                      **split, **{f"{k[:-2]}_share": v / wall for k, v in split.items()}})
         log(f"workers {w}: {rows[-1]['label_decisions_per_s']:.0f} label-decisions/s ({wall:.1f} s)")
     return {"benchmark": "train", "dataset": dataset.name, "num_envs": num_envs, "horizon": horizon,
-            "minibatch": minibatch, "device": device, "threads": threads, "model": {"embed": embed, "hidden": hidden}, "rows": rows,
-            "update_efficiency": efficiency, "cpu_count": os.cpu_count()}
+            "minibatch": minibatch, "device": device, "threads": threads, "model": {"embed": embed, "hidden": hidden},
+            "rows": rows, "update_efficiency": efficiency, "cpu_count": os.cpu_count()}
 
 
 def format_train(result: dict) -> str:
