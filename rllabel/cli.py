@@ -332,10 +332,7 @@ def cmd_heatmap(args) -> None:
           f"({hm['axis'][best[1]]:+.2f}, {hm['axis'][best[0]]:+.2f}); wrote {args.out}")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="rllabel", description="AR label placement for moving objects with deep RL.")
-    sub = p.add_subparsers(dest="command", required=True)
-
+def _data_parser(sub) -> None:
     data = sub.add_parser("data", help="inspect trajectory data sets")
     data_sub = data.add_subparsers(dest="data_command", required=True)
     stats = data_sub.add_parser("stats", help="Table 1 statistics of a data set's scenes")
@@ -349,6 +346,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="install from a local copy (a data folder or a clone) instead of the network")
     dl.set_defaults(func=cmd_data_download)
 
+
+def _eval_parser(sub) -> None:
     ev = sub.add_parser("eval", help="evaluate placement methods (the paper's Table 2 and more)")
     ev.add_argument("--dataset", default="nba", help="nba, stu, synthetic-court, synthetic-campus or a PATH")
     ev.add_argument("--split", default="test", choices=["test", "val", "train", "all"])
@@ -365,6 +364,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--entries", default=None, metavar="NAME,...", help="with --suite: only these entries")
     ev.set_defaults(func=cmd_eval)
 
+
+def _train_parser(sub) -> None:
     tr = sub.add_parser("train", help="train a placement policy with PPO from a recipe file",
                         description="Train from a recipe file (recipes/*.toml: task, data, model, PPO, phases). "
                                     "Without --recipe, the recipe of the shipped policy for --dataset.")
@@ -385,6 +386,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--no-progress", action="store_true", help="no live progress bar (logs still written)")
     tr.set_defaults(func=cmd_train)
 
+
+def _heatmap_parser(sub) -> None:
     hm = sub.add_parser("heatmap", help="the critic's value over a label's action space (paper Fig. 10)")
     hm.add_argument("--checkpoint", required=True)
     hm.add_argument("--dataset", default="nba")
@@ -395,6 +398,8 @@ def build_parser() -> argparse.ArgumentParser:
     hm.add_argument("--out", default="heatmap.png", help="PNG path; the array is saved beside it as .npy")
     hm.set_defaults(func=cmd_heatmap)
 
+
+def _view_parser(sub) -> None:
     view = sub.add_parser("view", help="watch a scene's label layouts in the browser (viser)")
     view.add_argument("--dataset", default=None, help="nba (default), stu, synthetic-court, synthetic-campus or a PATH")
     view.add_argument("--scene", type=int, default=None, help="scene index (default: the first test scene)")
@@ -404,12 +409,17 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--host", default="127.0.0.1", help="interface to bind (default loopback only)")
     view.add_argument("--port", type=int, default=8080)
     view.set_defaults(func=cmd_view)
+
+
+def _demo_parser(sub) -> None:
     demo = sub.add_parser("demo", help="evaluate every method on both data sets' test scenes")
     demo.add_argument("--out", default="results/demo")
     demo.add_argument("--full-report", action="store_true",
                       help="segmentation renders on every test scene (default: the first 2, a quicker report)")
     demo.set_defaults(func=cmd_demo)
 
+
+def _report_parser(sub) -> None:
     rep = sub.add_parser("report", help="HTML + Markdown report of evaluation folders (and training logs)")
     rep.add_argument("--from", dest="from_dirs", nargs="+", required=True, metavar="DIR",
                      help="folders written by 'rllabel eval --out DIR', one per data set")
@@ -426,6 +436,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--no-progress", action="store_true")
     rep.set_defaults(func=cmd_report)
 
+
+def _bench_parser(sub) -> None:
     bench = sub.add_parser("bench", help="measure speed")
     bench.add_argument("what", choices=["env", "policy", "train", "all"],
                        help="all: env, policy and train one after another, into one --json file")
@@ -446,12 +458,22 @@ def build_parser() -> argparse.ArgumentParser:
                        help="bench train: where the networks and PPO updates run (auto: cuda when available)")
     bench.set_defaults(func=cmd_bench)
 
+
+def _export_parser(sub) -> None:
     ex = sub.add_parser("export", help="export a policy checkpoint to one ONNX file for rllabel.runtime")
     ex.add_argument("--checkpoint", required=True, help="policy checkpoint (.pt) written by rllabel train")
     ex.add_argument("--out", required=True, help="ONNX file to write, e.g. policy.onnx")
     ex.add_argument("--dataset", default=None, choices=["nba", "stu"],
                     help="task settings to store (default: from the checkpoint's training data set)")
     ex.set_defaults(func=cmd_export)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``rllabel`` parser: one sub-parser per user task, each built by its own function."""
+    p = argparse.ArgumentParser(prog="rllabel", description="AR label placement for moving objects with deep RL.")
+    sub = p.add_subparsers(dest="command", required=True)
+    for add in (_data_parser, _eval_parser, _train_parser, _heatmap_parser, _view_parser, _demo_parser, _report_parser, _bench_parser, _export_parser):
+        add(sub)
     return p
 
 

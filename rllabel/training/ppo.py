@@ -447,14 +447,7 @@ def loop_body(task, learner, collect_actor, collector, cfg, dims, out, state, lo
         state["step"] += n
         state["iteration"] += 1
         state["wall_s"] = time.perf_counter() - t_start
-        task.env.world.num_controlled = controlled_at(cfg, state["step"] / cfg.total_steps)
-        task.switch_to(state["step"])
-        row = update_row(learner, stats, sched, state, n, t_iter, timing, rollout, task)
-        if profiling:  # the simulation's share of this update's collections
-            prof = task.env.world.profile
-            row["time/env_step_s"] = round(prof.get("step_s", 0.0), 4)
-            row["time/observation_s"] = round(prof.get("observation_s", 0.0), 4)
-            task.env.world.profile = {}
+        row = advance(task, learner, cfg, stats, sched, state, n, t_iter, timing, rollout, profiling)
         rollout, timing = Rollout(), {k: 0.0 for k in timing}
         if state["iteration"] % cfg.eval_every == 0 or state["step"] >= cfg.total_steps or signals.requested:
             validate(task, collect_actor, cfg, dims, state, out, row)
@@ -468,6 +461,19 @@ def loop_body(task, learner, collect_actor, collector, cfg, dims, out, state, lo
             log(f"interrupted: checkpoint saved at step {state['step']:,} in {out.checkpoint}")
             return True
     return False
+
+
+def advance(task, learner, cfg, stats, sched, state, n, t_iter, timing, rollout, profiling) -> dict:
+    """After an update: the curriculum and the reward phase of the new step, and the update's log row."""
+    task.env.world.num_controlled = controlled_at(cfg, state["step"] / cfg.total_steps)
+    task.switch_to(state["step"])
+    row = update_row(learner, stats, sched, state, n, t_iter, timing, rollout, task)
+    if profiling:  # the simulation's share of this update's collections
+        prof = task.env.world.profile
+        row["time/env_step_s"] = round(prof.get("step_s", 0.0), 4)
+        row["time/observation_s"] = round(prof.get("observation_s", 0.0), 4)
+        task.env.world.profile = {}
+    return row
 
 
 def bar_text(row: dict, cfg: TrainConfig, state: dict) -> str:
