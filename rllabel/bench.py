@@ -466,7 +466,8 @@ def count_flops(fn, *args) -> int:
 
 
 def update_efficiency(embed: int = 64, hidden: int = 128, minibatch: int = 256, threads: int = 1,
-                      device: str = "cpu", repeats: int = 30, seed: int = 0, loss_fn: str = "clipppo") -> dict:
+                      device: str = "cpu", repeats: int = 30, seed: int = 0, loss_fn: str = "clipppo",
+                      time_limit_s: float = 5.0) -> dict:
     """Floating-point work per second of one PPO minibatch step over that of a square matmul of the same work.
 
     The step is the trainer's (``rllabel.training.ppo.train``): index a minibatch out of the buffer, run
@@ -474,7 +475,8 @@ def update_efficiency(embed: int = 64, hidden: int = 128, minibatch: int = 256, 
     counted by ``torch.utils.flop_counter.FlopCounterMode`` (matrix products; elementwise work is not
     counted, so it shows up as lost rate). The yardstick is ``torch.matmul`` of two n x n matrices with
     2 n^3 the same work, on the same threads and device, timed interleaved with the step so that a busy
-    machine slows both alike; each is its fastest of ``repeats``. 1.0 would mean the step runs its
+    machine slows both alike; each is its fastest of ``repeats`` (fewer, at least 5, once ``time_limit_s`` has
+    passed). 1.0 would mean the step runs its
     arithmetic as fast as one big matmul. ``loss_fn='plain'`` times the same step with the loss computed on
     plain tensors (:mod:`rllabel.training.fast_update`, the same numbers) instead of ``ClipPPOLoss``.
     """
@@ -506,7 +508,10 @@ def update_efficiency(embed: int = 64, hidden: int = 128, minibatch: int = 256, 
         size = max(int(round((flops / 2) ** (1 / 3))), 1)
         a, b = torch.randn(size, size, device=device), torch.randn(size, size, device=device)
         step_s, mm_s = [], []
+        t_start = time.perf_counter()
         for i in range(3 + repeats):
+            if i >= 8 and time.perf_counter() - t_start > time_limit_s:  # enough repeats on a slow or busy machine
+                break
             _sync(device)
             t0 = time.perf_counter()
             step(i)
@@ -525,7 +530,7 @@ def update_efficiency(embed: int = 64, hidden: int = 128, minibatch: int = 256, 
             "gflop": flops / 1e9, "step_ms": 1e3 * t_step, "gflop_per_s": flops / t_step / 1e9,
             "step_ms_median": 1e3 * float(np.median(step_s)), "matmul_ms_median": 1e3 * float(np.median(mm_s)),
             "matmul_size": size, "matmul_gflop_per_s": 2 * size ** 3 / t_mm / 1e9,
-            "update_flops_over_matmul": (flops / t_step) / (2 * size ** 3 / t_mm), "repeats": repeats,
+            "update_flops_over_matmul": (flops / t_step) / (2 * size ** 3 / t_mm), "repeats": len(step_s),
             "loss_fn": loss_fn}
 
 

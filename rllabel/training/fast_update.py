@@ -27,8 +27,8 @@ from tensordict import TensorDict
 from rllabel.models.policy import ACTION, NEIGH, NMASK, OWN, VALUE, actor_net
 
 LOG_PROB = ("agents", "action_log_prob")
-ADVANTAGE, TARGET = ("agents", "advantage"), ("agents", "value_target")
-BUFFER_KEYS = (OWN, NEIGH, NMASK, ACTION, LOG_PROB, VALUE, ADVANTAGE, TARGET)
+ADVANTAGE, RETURNS = ("agents", "advantage"), ("agents", "value_target")
+BUFFER_KEYS = (OWN, NEIGH, NMASK, ACTION, LOG_PROB, VALUE, ADVANTAGE, RETURNS)
 """The buffer's entries the loss reads, in :func:`buffer_tensors`' order."""
 LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")
 _LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
@@ -53,7 +53,7 @@ def buffer_tensors(samples: TensorDict) -> tuple[torch.Tensor, ...]:
 
 def clipped_ppo_loss(loss, batch: tuple[torch.Tensor, ...]) -> dict[str, torch.Tensor]:
     """``ClipPPOLoss``'s three loss terms (scalars, with gradients) for a minibatch of :func:`buffer_tensors`."""
-    own, neighbours, mask, action, old_log_prob, old_value, advantage, target = batch
+    own, neighbours, mask, action, old_log_prob, old_value, advantage, returns = batch
     loc, scale = actor_net(loss.actor_network)(own, neighbours, mask)
     # torch.distributions.Normal's log_prob and entropy, as the actor's distribution computes them.
     log_prob = -((action - loc) ** 2) / (2 * scale ** 2) - scale.log() - _LOG_SQRT_2PI
@@ -66,10 +66,10 @@ def clipped_ppo_loss(loss, batch: tuple[torch.Tensor, ...]) -> dict[str, torch.T
     entropy = (0.5 + 0.5 * math.log(2 * math.pi) + torch.log(scale)).unsqueeze(-1)
     value = loss.critic_network.module(own, neighbours, mask)
     distance = F.mse_loss if loss.loss_critic_type == "l2" else F.smooth_l1_loss
-    value_loss = distance(target, value, reduction="none")
+    value_loss = distance(returns, value, reduction="none")
     if loss.clip_value is not None:  # the worse of the plain and the clipped prediction (ML-Agents' trust region)
         clipped = old_value + (value - old_value).clamp(-loss.clip_value, loss.clip_value)
-        value_loss = torch.maximum(value_loss, distance(target, clipped, reduction="none"))
+        value_loss = torch.maximum(value_loss, distance(returns, clipped, reduction="none"))
     coef = loss.critic_coeff if loss.critic_coeff is not None else 1.0
     return {"loss_objective": (-gain).mean(), "loss_critic": (coef * value_loss).mean(),
             "loss_entropy": (-loss.entropy_coeff * entropy).mean()}

@@ -53,5 +53,5 @@ def test_workers_need_a_fixed_label_count_and_an_even_split(tmp_path):
     ds = load_dataset("synthetic-court")
     with pytest.raises(RLLabelError, match="cannot follow the curriculum"):
         train(ds, _config(curriculum=((0.0, 3), (0.5, 10))), tmp_path / "a", progress=False, tensorboard=False)
-    with pytest.raises(RLLabelError, match="multiple of --workers"):
+    with pytest.raises(RLLabelError, match="must be a multiple of"):
         train(ds, _config(num_envs=3), tmp_path / "b", progress=False, tensorboard=False)
