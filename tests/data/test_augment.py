@@ -66,17 +66,17 @@ def test_unknown_augmentation_is_a_clear_error():
 
 
 def test_training_with_augmentation_trains_on_the_copies_and_resumes_only_with_them(tmp_path, monkeypatch):
-    from rllabel.training import ppo
+    from rllabel.training import ppo, task
     from tests.training.test_train import _tiny, crowd
 
     built = []
-    make_env = ppo.make_env
+    make_env = task.make_env
 
     def recording_make_env(dataset, split, **kw):
-        built.append((split, len(ppo.split_indices(dataset, split))))
+        built.append((split, len(task.split_indices(dataset, split))))
         return make_env(dataset, split, **kw)
 
-    monkeypatch.setattr(ppo, "make_env", recording_make_env)
+    monkeypatch.setattr(task, "make_env", recording_make_env)
     ds = crowd()
     cfg = _tiny(augment=("mirror",))
     first = ppo.train(ds, cfg, tmp_path, progress=False, tensorboard=False)

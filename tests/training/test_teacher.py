@@ -154,5 +154,5 @@ def test_distillation_only_run_writes_a_policy_and_resumes_by_pass(tmp_path):
 
 
 def test_distillation_needs_the_residual_variant(tmp_path):
-    with pytest.raises(RLLabelError, match="--residual"):
+    with pytest.raises(RLLabelError, match="teacher_passes needs residual"):
         train(crowd(), _tiny(teacher_passes=1), tmp_path, progress=False, tensorboard=False)
