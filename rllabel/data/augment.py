@@ -147,6 +147,14 @@ def add_extra_train(dataset: Dataset, source: str) -> Dataset:
     return replace(dataset, scenes=list(dataset.scenes) + extra, splits={**dataset.splits, "train": train})
 
 
-def training_scenes(dataset: Dataset, extra: str = "", augment: tuple[str, ...] = ()) -> Dataset:
-    """The scenes a training run sees: the extra train scenes added, then every train scene augmented."""
-    return augment_train_split(add_extra_train(dataset, extra), augment)
+def training_scenes(dataset: Dataset, extra: str = "", augment: tuple[str, ...] = (), *, procedural: int = 0,
+                    procedural_seed: int = 0, procedural_params=None) -> Dataset:
+    """The scenes a training run sees: the extra train scenes added, then every train scene augmented, then
+    ``procedural`` scenes of the data set's kind (``rllabel.data.procedural``) appended to the train split; they
+    come last, unaugmented, because they are already drawn from a distribution and ``procedural`` is their count."""
+    out = augment_train_split(add_extra_train(dataset, extra), augment)
+    if not procedural:
+        return out
+    from rllabel.data.procedural import procedural_dataset
+
+    return procedural_dataset(out, procedural, procedural_seed, procedural_params)

@@ -38,7 +38,7 @@ _FOCUS_SWITCH_S = 10.0  # mean seconds between changes of the half in play
 
 def synthetic_scene(num_objects: int, num_frames: int = SCENE_FRAMES, seed: int = 0, *, dt: float = SCENE_DT,
                     size: tuple[float, float] = COURT_SIZE, mean_speed: float = _COURT_SPEED,
-                    enter_leave: bool = False) -> Trajectories:
+                    enter_leave: bool = False, focus_switch_s: float = _FOCUS_SWITCH_S) -> Trajectories:
     """One court-like scene of ``num_objects`` objects moving smoothly inside a ``size`` rectangle.
 
     Args:
@@ -50,6 +50,7 @@ def synthetic_scene(num_objects: int, num_frames: int = SCENE_FRAMES, seed: int 
         mean_speed: Target mean speed in m/s (the measured mean is within a few per cent of it).
         enter_leave: If True, about half of the objects are present for one random contiguous stretch only (at
             least a quarter of the scene), to exercise presence masks; otherwise all are present throughout.
+        focus_switch_s: Mean seconds between switches of the half in play (``rllabel.data.procedural`` varies it).
 
     Returns:
         Trajectories with ids ``obj_<n>`` and ``source`` naming the generator and its arguments.
@@ -69,7 +70,7 @@ def synthetic_scene(num_objects: int, num_frames: int = SCENE_FRAMES, seed: int 
     offset = rng.uniform(-half * np.array([0.4, 0.8]), half * np.array([0.4, 0.8]), size=(num_objects, 2))
     side = rng.choice([-1.0, 1.0])
     focus = np.array([side * half[0] / 2, 0.0])
-    switch_p = dt / _FOCUS_SWITCH_S
+    switch_p = dt / focus_switch_s
     positions = np.empty((num_frames, num_objects, 2))
     for t in range(num_frames):
         positions[t] = pos
