@@ -12,8 +12,8 @@ Every scene draws its own settings from the ranges of :class:`ProceduralParams`:
 * ``court`` (NBA-like): 6-14 players, all present, on a court 0.7-1.3 x as wide and as deep as 28 x 15 m, moving
   with the damped random walk of :func:`rllabel.data.synthetic.synthetic_scene` (play that switches halves every
   5-20 s on average) at a mean speed of 1.4-2.4 m/s.
-* ``campus`` (STU-like): a crowd crossing an area 0.7-1.3 x as wide and as deep as 27 x 14 m, 5-35 people present
-  at once on average (so up to about 45 at the busiest moment). People enter at an edge (or a doorway inside the
+* ``campus`` (STU-like): a crowd crossing an area 0.7-1.3 x as wide and as deep as 27 x 14 m, 5-30 people present
+  at once on average (6-50 at the busiest moment, measured below). People enter at an edge (or a doorway inside the
   area), walk at 1.0-1.5 m/s (scene mean, +-0.2 m/s per walk) along a path with 0-3 turns to another edge, and
   leave; up to 60 % of arrivals are groups of 2-4 who walk abreast, and up to 40 % of walks stop once, standing
   still for 2-8 s.
@@ -28,12 +28,15 @@ rllabel measures it (``rllabel data stats --dataset nba`` / ``--dataset stu``):
 data set              scenes  avg max #objects   avg speed (m/s)  avg moving distance per scene (m)
 ====================  ======  =================  ===============  ==================================
 NBA (rllabel)         26      10.00              1.88             28.19
-procedural court      64      PLACEHOLDER_COURT
+procedural court      64      10.42              1.97             29.50
 STU (rllabel)         26      19.92              1.24             10.60
-procedural campus     64      PLACEHOLDER_CAMPUS
+procedural campus     64      23.66              1.17             8.55
 ====================  ======  =================  ===============  ==================================
 
-``python -m rllabel.data.procedural`` prints the procedural rows (64 scenes per kind, seed 0).
+``python -m rllabel.data.procedural`` prints the procedural rows (64 scenes per kind, seed 0). The procedural
+campus scenes average 18.0 people present at once (STU: 15.2) and reach 6-50 at their busiest (STU: 9-34); their
+average speed counts the frames people stand still. A court wider than 1.21 x lies partly beyond the +-17 m that
+``check_motion`` allows a *recorded* court file: these scenes are not files and never pass through it.
 """
 
 from __future__ import annotations
@@ -74,7 +77,7 @@ class ProceduralParams:
     """Mean player speed (m/s; NBA 1.88)."""
     court_switch_s: Range = (5.0, 20.0)
     """Mean seconds between switches of the half in play (the players' shared focus)."""
-    campus_objects: Range = (5.0, 35.0)
+    campus_objects: Range = (5.0, 30.0)
     """People present at once, on average over the scene (the busiest moment has more; STU averages 15)."""
     campus_speed: Range = (1.0, 1.5)
     """Mean walking speed of the scene (m/s); each walk differs from it by about +-0.2 m/s."""

@@ -102,7 +102,7 @@ def test_court_counts_and_speeds(court):
 def test_campus_counts_follow_the_drawn_target(campus):
     target = np.array([sc.meta["drawn"]["objects"] for sc in campus])
     mean_present = np.array([sc.present.sum(axis=1).mean() for sc in campus])
-    assert (target >= 5).all() and (target <= 35).all() and np.ptp(target) > 20
+    assert (target >= 5).all() and (target <= 30).all() and np.ptp(target) > 18
     assert np.mean(mean_present / target) == pytest.approx(1.0, abs=0.2)
     assert np.corrcoef(target, mean_present)[0, 1] > 0.8
     assert max(sc.present.sum(axis=1).max() for sc in campus) <= 80
