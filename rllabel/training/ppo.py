@@ -39,6 +39,10 @@ from rllabel.training.task import (EnvFactory, TrainingTask, agent_dones, build_
 from rllabel.training.update import Learner, explained_variance, make_learner, ppo_update  # noqa: F401
 
 _agent_dones = agent_dones  # the name older scripts import
+RUN_FORMAT = "rllabel-run-2"
+"""``config.json``'s format: 2 holds the reward terms and phases and the recipe's ``--set`` values (a run folder
+without the key is of format 1, with flat reward settings, and resumes through
+:func:`rllabel.training.config.reward_from_legacy`)."""
 
 
 def validation_score(dataset, actor, env_cfg, scene_ids) -> dict:
@@ -341,7 +345,7 @@ def train(dataset, cfg: TrainConfig, out_dir: str | Path, resume: bool = False, 
         saved = restore(learner, task.env, out, cfg, dims, state, log)
     elif resume and not (out.path / "distill.pt").is_file():
         log(f"{out.path} holds no checkpoint (the run stopped before its first update): starting it from step 0")
-    out.write_config({"dataset": task.dataset.name, "profile": profile(task.dataset).key, "train": cfg.to_dict(),
+    out.write_config({"format": RUN_FORMAT, "dataset": task.dataset.name, "profile": profile(task.dataset).key, "train": cfg.to_dict(),
                       "env": task.reward_at(state["step"]).to_dict(), "recipe_sets": list(recipe_sets or [])})
     if recipe_text:
         out.write_recipe_text(recipe_text)

@@ -358,3 +358,34 @@ def test_a_run_checkpointed_before_a_model_field_existed_still_resumes(tmp_path)
     summary = train(ds, replace(cfg, total_steps=cfg.total_steps * 2), tmp_path, resume=True, progress=False,
                     tensorboard=False)
     assert summary["steps"] >= cfg.total_steps * 2
+
+
+def test_a_run_folder_written_before_recipe_files_still_resumes_from_the_command_line(tmp_path):
+    """A run folder of older rllabel (no recipe.toml, flat reward settings in config.json and the checkpoint,
+    DIST pricing switched on late) resumes with what it recorded, and its late term still starts at its step."""
+    from rllabel.training.config import LEGACY_REWARD_FIELDS
+
+    ds_name = "synthetic-court"
+    out = tmp_path / "old"
+    first = subprocess.run(_train_cmd(out, 200), capture_output=True, text=True, timeout=300)
+    assert first.returncode == 0, first.stderr[-2000:]
+    config = json.loads((out / "config.json").read_text())
+    legacy = {"offset_path_penalty": 0.1, "label_path_penalty": 0.0, "crossing_weight": 1.0,
+              "occlusion_weight": 1.0, "offset_path_penalty_from": 300}
+    for d in (config["train"],):
+        d.pop("reward"), d.pop("phases"), d.pop("schedule_steps"), d.pop("device")
+        d.update(legacy)
+    config.pop("recipe_sets")
+    (out / "config.json").write_text(json.dumps(config))
+    (out / "recipe.toml").unlink()
+    state = torch.load(out / "checkpoint.pt", weights_only=True)
+    state.pop("train_config"), state.pop("recipe")
+    state.update(legacy)
+    torch.save(state, out / "checkpoint.pt")
+    assert set(LEGACY_REWARD_FIELDS) <= set(config["train"]) and config["dataset"] == ds_name
+    again = subprocess.run([sys.executable, "-m", "rllabel.cli", "train", "--resume", str(out), "--total-steps", "400",
+                            "--no-progress"], capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr[-2000:]
+    resumed = json.loads((out / "config.json").read_text())["train"]
+    assert resumed["phases"][0]["at_step"] == 300 and resumed["phases"][0]["reward"] == {"offset_path_penalty": 0.1}
+    assert torch.load(out / "checkpoint.pt", weights_only=True)["step"] == 400
