@@ -262,3 +262,20 @@ def test_never_a_recorded_synthetic_or_suite_scene(court, campus, monkeypatch):
     monkeypatch.setattr(paths, "data_root", refuse)
     monkeypatch.setattr(registry, "load_dataset", refuse)
     assert np.array_equal(procedural_scenes("campus", 1, seed=3)[0].positions, campus[0].positions)
+
+
+@pytest.mark.parametrize("kind, profile", [("court", "nba"), ("campus", "stu")])
+def test_scenes_play_in_the_environment(kind, profile):
+    from rllabel.envs.config import env_config
+    from rllabel.envs.factory import make_world
+
+    scenes = procedural_scenes(kind, 2, seed=7)
+    world = make_world(scenes, kind, env_config(profile), seed=0)
+    obs = world.reset()
+    most = max(sc.present.sum(axis=1).max() for sc in scenes)
+    assert most <= obs.agent_mask.shape[1] <= max(sc.num_objects for sc in scenes)  # a slot per label at once
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        step = world.step(rng.uniform(-1, 1, obs.agent_mask.shape + (2,)))
+        obs = world.obs
+        assert np.isfinite(obs.self_features).all() and np.isfinite(np.asarray(step.reward)).all()
