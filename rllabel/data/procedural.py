@@ -98,6 +98,8 @@ class ProceduralParams:
     @classmethod
     def from_dict(cls, values: dict) -> "ProceduralParams":
         """Parameters from a mapping (a recipe's table): unknown keys are refused, lists become ranges."""
+        if not isinstance(values, dict):
+            raise RLLabelError(f"procedural scene parameters must be a table of ranges, got {type(values).__name__}")
         names = [f.name for f in dataclasses.fields(cls)]
         for key in values:
             if key not in names:
@@ -187,6 +189,8 @@ def procedural_scenes(kind: str, count: int, seed: int,
     scenes = []
     for k in range(int(count)):
         traj = make(_scene_rng(int(seed), k, kind), p)
+        traj.positions.flags.writeable = False  # like the data sets' cached scenes: copy before modifying
+        traj.present.flags.writeable = False
         scenes.append(replace(traj, source=f"procedural_scenes({kind!r}, seed={seed})#scene{k}",
                               meta={**traj.meta, "synthetic": True, "procedural": kind, "seed": int(seed),
                                     "scene": k}))
@@ -248,7 +252,9 @@ class _Walk:
 
 
 def _draw_walk(rng: np.random.Generator, half: np.ndarray, d: dict, p: ProceduralParams) -> _Walk:
-    """A path from one edge (or a doorway inside the area) to another, with ``d["turns"]``-like corners."""
+    """One arrival of a scene with draws ``d``: who walks (one person or a group abreast), along which path (from
+    an edge or a doorway inside the area to another edge, with up to ``campus_turns`` corners), how fast, and
+    where and for how long the walk stops, if it does."""
     a_side, b_side = rng.choice(4, size=2, replace=False)
     a, b = _edge_point(rng, a_side, half), _edge_point(rng, b_side, half)
     if rng.random() < _CAMPUS_DOOR_P:

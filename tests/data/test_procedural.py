@@ -191,6 +191,8 @@ def test_params_refused_with_one_line():
         procedural_scenes("court", -1, seed=0)
     with pytest.raises(RLLabelError, match="table of ranges"):
         procedural_scenes("court", 1, seed=0, params=[("court_objects", (6, 7))])
+    with pytest.raises(RLLabelError, match="table of ranges"):
+        ProceduralParams.from_dict(["court_objects"])
 
 
 def test_params_are_honoured():
@@ -202,6 +204,8 @@ def test_params_are_honoured():
     assert procedural_scenes("campus", 1, seed=0, params={"frames": 50})[0].num_frames == 50
     with pytest.raises(Exception):
         p.frames = 3  # frozen
+    with pytest.raises(ValueError):
+        sc.positions[0, 0] = 1.0  # read-only, like the data sets' scenes
 
 
 # ----------------------------------------------------------------------------------------------------- data sets
