@@ -124,6 +124,13 @@ class TrainConfig:
     """rllabel's extra train scenes ('' = the paper's train split): 'nba-quarter' adds the windows of the NBA
     quarter that no paper scene uses (``rllabel.data.augment.nba_quarter_scenes``), 'stu-uni' the windows of
     uni_examples outside STU scene 25 (``stu_uni_scenes``); augmented like the rest."""
+    procedural_scenes: int = 0
+    """rllabel's procedural train scenes (0 = none, the paper's): this many scenes of the data set's kind drawn
+    from :mod:`rllabel.data.procedural` (domain randomisation) and appended to the train split."""
+    procedural_seed: int = 0
+    """The seed of those scenes (the same seed, the same scenes)."""
+    procedural: dict = field(default_factory=dict)
+    """:class:`rllabel.data.procedural.ProceduralParams` values that differ from its defaults."""
     teacher_passes: int = 0
     """rllabel's distillation (residual only; 0 = off): DAgger passes of the look-ahead teacher
     (``rllabel.experiments.lookahead``) before PPO; the actor is regressed on the teacher's corrections."""

@@ -121,7 +121,9 @@ def check_resumable(saved, ckpt_path: Path, cfg: TrainConfig, dims) -> None:
     if saved.get("dims") != list(dims) or ModelConfig.from_dict(saved.get("model") or {}) != cfg.model:
         raise RLLabelError(f"{ckpt_path} was trained with a different model or observation; start a new --out")
     before = saved_train_config(saved, cfg)
-    for name, what in (("extra_train", "extra train scenes"), ("augment", "augmentation")):
+    for name, what in (("extra_train", "extra train scenes"), ("augment", "augmentation"),
+                       ("procedural_scenes", "procedural scenes"), ("procedural_seed", "procedural seed"),
+                       ("procedural", "procedural parameters")):
         if getattr(before, name) != getattr(cfg, name):
             raise RLLabelError(f"{ckpt_path} was trained with {what} {getattr(before, name)!r}, not "
                                f"{getattr(cfg, name)!r}; resume with the run's own settings or start a new --out")

@@ -25,7 +25,8 @@ from rllabel.training.config import Phase, TrainConfig, train_config
 SECTIONS = {
     "task": {"yaw_range": "yaw_range", "pitch_range": "pitch_range", "initial_offset": "initial_offset",
              "overlap": "overlap_feature"},
-    "data": {"extra_train": "extra_train", "augment": "augment"},
+    "data": {"extra_train": "extra_train", "augment": "augment", "procedural_scenes": "procedural_scenes",
+             "procedural_seed": "procedural_seed"},
     "ppo": {k: k for k in ("total_steps", "schedule_steps", "num_envs", "horizon", "buffer_size", "epochs",
                            "minibatch", "lr", "lr_decay", "clip", "clip_final", "gamma", "lmbda", "entropy",
                            "entropy_final", "value_coef", "value_loss", "clip_value", "ratio", "max_grad_norm",
@@ -139,11 +140,14 @@ def resolve(doc: dict, dataset: str) -> TrainConfig:
     for section, mapping in SECTIONS.items():
         table = dict(doc.get(section, {}))
         reward = table.pop("reward", None) if section == "task" else None
+        procedural = table.pop("procedural", None) if section == "data" else None
         _no_unknown(table, set(mapping), f"[{section}]")
         for key, value in table.items():
             values[mapping[key]] = _field_value(mapping[key], value)
         if reward is not None:
             values["reward"] = _reward_terms(reward, "[task.reward]")
+        if procedural is not None:
+            values["procedural"] = _procedural(procedural)
     if "model" in doc:
         values["model"] = _model(cfg, doc["model"])
     if "phases" in doc:
@@ -192,6 +196,16 @@ def _reward_terms(table, where: str) -> dict:
             raise RLLabelError(f"{where} {key} has the wrong type ({value!r})")
         out[key] = value if isinstance(value, bool) else float(value)
     return out
+
+
+def _procedural(table) -> dict:
+    """``[data.procedural]``: parameters of the procedural scene source, checked by the source itself."""
+    from rllabel.data.procedural import ProceduralParams
+
+    if not isinstance(table, dict):
+        raise RLLabelError("[data.procedural] must be a table")
+    ProceduralParams.from_dict(table)  # unknown keys and bad ranges are refused here, in one line
+    return dict(table)
 
 
 def _model(cfg: TrainConfig, table):

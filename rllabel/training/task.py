@@ -64,7 +64,7 @@ def build_task(dataset, cfg: TrainConfig) -> TrainingTask:
     if cfg.workers > 1 and any(p.start(cfg.total_steps) > 0 for p in cfg.phases):
         raise RLLabelError("collection in several processes cannot switch reward terms on late; "
                            "set run.workers = 1 or start every phase at step 0")
-    dataset = training_scenes(dataset, cfg.extra_train, cfg.augment)
+    dataset = training_scenes(dataset, cfg.extra_train, cfg.augment, **procedural_args(cfg))
     scoring = scoring_config(dataset, cfg)
     # Only the training environment has exploring starts and viewpoint randomisation.
     training = replace(scoring, yaw_range=cfg.yaw_range, pitch_range=cfg.pitch_range, initial_offset=cfg.initial_offset)
@@ -73,6 +73,12 @@ def build_task(dataset, cfg: TrainConfig) -> TrainingTask:
     task.env = make_env(dataset, "train", num_envs=cfg.num_envs, seed=cfg.seed, config=task.reward_at(0),
                         action_clip=cfg.model.action_clip)
     return task
+
+
+def procedural_args(cfg: TrainConfig) -> dict:
+    """The procedural-scene arguments of :func:`rllabel.data.augment.training_scenes` for a configuration."""
+    return {"procedural": cfg.procedural_scenes, "procedural_seed": cfg.procedural_seed,
+            "procedural_params": cfg.procedural or None}
 
 
 def agent_dones(data: TensorDict) -> None:
@@ -90,15 +96,15 @@ class EnvFactory:
     """Builds a training environment inside a collector worker process (picklable: data loaded there)."""
 
     def __init__(self, dataset_name: str, num_envs: int, seed: int, config, augment: tuple[str, ...] = (),
-                 extra_train: str = ""):
+                 extra_train: str = "", procedural: dict | None = None):
         self.dataset_name, self.num_envs, self.seed, self.config = dataset_name, num_envs, seed, config
-        self.augment, self.extra_train = augment, extra_train
+        self.augment, self.extra_train, self.procedural = augment, extra_train, procedural or {}
 
     def __call__(self):
         from rllabel.data import load_dataset
 
         torch.set_num_threads(1)
-        dataset = training_scenes(load_dataset(self.dataset_name), self.extra_train, self.augment)
+        dataset = training_scenes(load_dataset(self.dataset_name), self.extra_train, self.augment, **self.procedural)
         return make_env(dataset, "train", num_envs=self.num_envs, seed=self.seed, config=self.config)
 
 
@@ -114,7 +120,7 @@ def make_collector(dataset, env, actor, env_cfg, cfg: TrainConfig):
     if cfg.num_envs % cfg.workers:
         raise RLLabelError(f"ppo.num_envs {cfg.num_envs} must be a multiple of run.workers {cfg.workers}")
     factories = [EnvFactory(dataset.name, cfg.num_envs // cfg.workers, cfg.seed + 1000 * i, env_cfg, cfg.augment,
-                            cfg.extra_train) for i in range(cfg.workers)]
+                            cfg.extra_train, procedural_args(cfg)) for i in range(cfg.workers)]
     return MultiSyncCollector(factories, actor, frames_per_batch=frames, total_frames=-1)
 
 

@@ -14,7 +14,7 @@ from rllabel.training.config import (Phase, reward_terms_at, schedule_fraction, 
 from rllabel.training.recipe import RUN_FIELDS, load_recipe, recipe_from_text, recipes_dir
 
 ROOT = Path(__file__).resolve().parents[2]
-RECIPES = ("nba", "stu", "mlagents-nba", "mlagents-stu")
+RECIPES = ("nba", "stu", "mlagents-nba", "mlagents-stu", "nba-mixed", "stu-mixed")
 ONE_UPDATE = 20_480 * 2
 """More agent-steps than one update of the shipped recipes gathers (a collection of 32 scenes can pass the buffer)."""
 
@@ -144,10 +144,17 @@ def test_a_short_run_of_each_recipe_trains_end_to_end(tmp_path, name):
     kind = "synthetic-campus" if name.endswith("stu") else "synthetic-court"
     recipe = load_recipe(name, ["ppo.num_envs=2", "ppo.horizon=8", "ppo.buffer_size=0", "ppo.total_steps=200",
                                 "model.embed=16", "model.hidden=32", 'data.extra_train=""', "run.threads=1",
-                                "ppo.minibatch=128"])
+                                "ppo.minibatch=128", "data.procedural_scenes=2"])
     cfg = recipe.config
     if cfg.phases:  # bring the phases inside the short run
         cfg = replace(cfg, phases=tuple(replace(p, at_step=100) for p in cfg.phases))
     summary = train(load_dataset(kind), cfg, tmp_path, progress=False, tensorboard=False, recipe_text=recipe.text)
     assert summary["steps"] == 200 and (tmp_path / "best.pt").is_file()
+    if name.endswith("mixed"):  # the mixture: procedural scenes joined the train split only
+        from rllabel.training.task import build_task
+
+        task = build_task(load_dataset(kind), cfg)
+        real = load_dataset(kind)
+        assert len(task.dataset.splits["train"]) == 4 * len(real.splits["train"]) + 2
+        assert task.val_ids == real.splits["val"] and task.training.yaw_range == (-35.0, 35.0)
     assert (tmp_path / "recipe.toml").read_text() == recipe.text
