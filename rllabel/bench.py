@@ -395,23 +395,18 @@ def resolve_device(device: str) -> str:
 
 
 def ppo_update_parts(embed: int, hidden: int, device: str = "cpu", dims=SHIPPED_DIMS):
-    """Actor, critic, ``ClipPPOLoss`` and Adam as ``rllabel.training.ppo.train`` builds them for the shipped
-    recipe (Gaussian head with the per-component ratio, squared value loss without value clipping, input
-    standardisation), so that a timed step costs what a training step costs."""
-    from torchrl.objectives import ClipPPOLoss
-
+    """Actor, critic, ``ClipPPOLoss`` and Adam as the trainer builds them (``rllabel.training.update.
+    make_learner``) for the shipped recipe (Gaussian head with the per-component ratio, squared value loss
+    without value clipping, input standardisation), so that a timed step costs what a training step costs."""
     from rllabel.models.policy import ModelConfig, make_actor, make_critic
-    from rllabel.training.advantages import KEYS
     from rllabel.training.config import train_config
+    from rllabel.training.update import make_learner
 
     cfg = train_config("nba", recipe="rllabel", model=ModelConfig(embed=embed, hidden=hidden, input_norm=True))
     actor = make_actor(*dims, cfg.model, per_component_log_prob=cfg.ratio == "per-component").to(device)
     critic = make_critic(dims[0], dims[1], cfg.model).to(device)
-    loss = ClipPPOLoss(actor, critic, clip_epsilon=cfg.clip, entropy_coeff=cfg.entropy / dims[2],
-                       critic_coeff=cfg.value_coef, loss_critic_type=cfg.value_loss,
-                       clip_value=cfg.clip if cfg.clip_value else None, normalize_advantage=False)
-    loss.set_keys(**KEYS)
-    return actor, critic, loss, torch.optim.Adam(loss.parameters(), lr=cfg.lr)
+    learner = make_learner(actor, critic, cfg, dims[2], torch.device(device))
+    return learner.actor, learner.critic, learner.loss, learner.optim
 
 
 def synthetic_samples(actor, n: int, dims=SHIPPED_DIMS, neighbours: int = 15, seed: int = 0, device: str = "cpu"):
