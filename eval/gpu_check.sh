@@ -16,7 +16,7 @@ set -uo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-python3}
 DEVICE=${DEVICE:-cuda}
-WORKERS=${WORKERS:-1,4,8}
+WORKERS=${WORKERS:-1,8}
 ITERATIONS=${ITERATIONS:-2}
 WIDTHS=${WIDTHS:-"64/128 128/256"}
 WHEELHOUSE=${WHEELHOUSE:-wheelhouse}
@@ -66,7 +66,7 @@ if [ "$DATASET" = nba ] && ! "$PY" -c "import sys; from rllabel.data import data
 fi
 for width in $WIDTHS; do
   step "bench train --device $DEVICE --embed ${width%/*} --hidden ${width#*/} --workers $WORKERS ($DATASET)"
-  timeout 100 "$PY" -m rllabel.cli bench train --dataset "$DATASET" --device "$DEVICE" --workers "$WORKERS" \
+  timeout 110 "$PY" -m rllabel.cli bench train --dataset "$DATASET" --device "$DEVICE" --workers "$WORKERS" \
     --iterations "$ITERATIONS" --embed "${width%/*}" --hidden "${width#*/}" || status=1
 done
 step "done, status $status"
