@@ -95,6 +95,10 @@ class TrainConfig:
     fresh weights ("" = fresh, the recipe). Its sizes must match ``model``; an ablation, not the recipe."""
     warm_start_log_std: float = -1.5
     """Policy log standard deviation (before tanh) when PPO starts from the imitated policy."""
+    select_suite: str = ""
+    """Checkpoint selection also on a suite's validation part ('' = the data set's validation scenes only, the
+    paper's): e.g. 'unseen', whose ``part = "val"`` entries of the data set's kind (other head turns, ETH
+    windows) join the validation scenes; the objective is the mean of theirs. Its test part is never read."""
     eval_every: int = 1
     """Updates between evaluations (the validation scenes, and the faithful reward on the train scenes; both
     deterministic, every label controlled)."""

@@ -266,10 +266,18 @@ def validate(task: TrainingTask, actor, cfg: TrainConfig, dims, state: dict, out
     t_eval = time.perf_counter()
     val = validation_score(task.dataset, actor, task.scoring, task.val_ids)
     row.update({f"val/{k}": v for k, v in val.items()})
+    chosen_by = [val["objective"]]
+    for name, ds, ids, env_cfg in task.selection:  # a suite's validation part, where the recipe asks for it
+        score = validation_score(ds, actor, env_cfg, ids)
+        row.update({f"select/{name}/{k}": score[k] for k in ("OCC", "INT", "DIST_m", "objective")})
+        chosen_by.append(score["objective"])
+    objective = float(np.mean(chosen_by))
+    if task.selection:
+        row["select/objective"] = objective
     row["train_scenes/reward"] = validation_score(task.dataset, actor, task.scoring, task.train_ids)["reward"]
     row["eval_s"] = round(time.perf_counter() - t_eval, 1)
-    if val["objective"] < state["best"]:
-        state["best"] = val["objective"]
+    if objective < state["best"]:
+        state["best"] = objective
         atomic_save(policy_state(actor, dims, cfg.model, task.dataset.name, {
             "critic": state["gae_critic"].state_dict(), **policy_env(task.reward_at(state["step"]), task.dataset),
             "train": {"step": state["step"], "iteration": state["iteration"], "seed": cfg.seed,
@@ -278,6 +286,12 @@ def validate(task: TrainingTask, actor, cfg: TrainConfig, dims, state: dict, out
 
 
 VAL_FIELDS = [f"val/{k}" for k in ("OCC", "INT", "DIST_m", "objective", "reward")] + ["train_scenes/reward", "eval_s"]
+
+
+def val_fields(task: TrainingTask) -> list[str]:
+    """The validation columns of ``progress.csv``: the data set's, then each selection set's."""
+    extra = [f"select/{name}/{k}" for name, *_ in task.selection for k in ("OCC", "INT", "DIST_m", "objective")]
+    return VAL_FIELDS + extra + (["select/objective"] if task.selection else [])
 
 
 def update_row(learner: Learner, stats: dict, sched: dict, state: dict, n: int, t_iter: float, timing: dict,
@@ -457,7 +471,7 @@ def loop_body(task, learner, collect_actor, collector, cfg, dims, out, state, lo
         rollout, timing = Rollout(), {k: 0.0 for k in timing}
         if state["iteration"] % cfg.eval_every == 0 or state["step"] >= cfg.total_steps or signals.requested:
             validate(task, collect_actor, cfg, dims, state, out, row)
-        logbook.write(row, VAL_FIELDS, state["step"])
+        logbook.write(row, val_fields(task), state["step"])
         if bar is not None:
             bar.update(n)
             bar.set_postfix_str(bar_text(row, cfg, state))

@@ -31,7 +31,7 @@ SECTIONS = {
                            "minibatch", "lr", "lr_decay", "clip", "clip_final", "gamma", "lmbda", "entropy",
                            "entropy_final", "value_coef", "value_loss", "clip_value", "ratio", "max_grad_norm",
                            "reward_scale", "curriculum", "warm_start_steps", "warm_start_log_std", "init_from",
-                           "eval_every", "seed")},
+                           "eval_every", "seed", "select_suite")},
     "run": {"threads": "threads", "workers": "workers", "device": "device"},
     "experiment": {k: k for k in ("residual", "residual_dead_band", "teacher_passes", "teacher_prediction",
                                   "teacher_horizon", "teacher_updates")},

@@ -9,7 +9,7 @@ recipe's reward terms and phases (:func:`rllabel.training.config.reward_terms_at
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import torch
 from tensordict import TensorDict
@@ -36,6 +36,8 @@ class TrainingTask:
     env: object
     val_ids: list
     train_ids: list
+    selection: list = field(default_factory=list)
+    """Further validation sets from a suite's validation part: (name, dataset, scene ids, scoring config)."""
 
     def reward_at(self, step: int):
         """The training environment's configuration with the reward in force at ``step``."""
@@ -72,7 +74,30 @@ def build_task(dataset, cfg: TrainConfig) -> TrainingTask:
                         split_indices(dataset, "train")[:PAPER_TRAIN_SCENES])
     task.env = make_env(dataset, "train", num_envs=cfg.num_envs, seed=cfg.seed, config=task.reward_at(0),
                         action_clip=cfg.model.action_clip)
+    if cfg.select_suite:
+        task.selection = suite_selection(cfg.select_suite, dataset, scoring)
     return task
+
+
+def suite_selection(spec: str, dataset, scoring) -> list:
+    """The ``part = "val"`` entries of a suite whose scenes are of ``dataset``'s kind, ready to score.
+
+    Only the validation part is built, so no checkpoint is ever chosen on a suite's test scenes.
+    """
+    from rllabel.evaluation.suite import build_entry, load_suite
+
+    out = []
+    for entry in load_suite(spec).entries:
+        if entry.part != "val":
+            continue
+        built = build_entry(entry)
+        if built.dataset.kind != dataset.kind:
+            continue
+        env_cfg = replace(scoring, **built.overrides) if built.overrides else scoring
+        out.append((entry.name, built.dataset, split_indices(built.dataset, built.split), env_cfg))
+    if not out:
+        raise RLLabelError(f"suite {spec!r} has no validation entries of {dataset.name}'s kind ({dataset.kind})")
+    return out
 
 
 def procedural_args(cfg: TrainConfig) -> dict:

@@ -144,7 +144,7 @@ def test_a_short_run_of_each_recipe_trains_end_to_end(tmp_path, name):
     kind = "synthetic-campus" if name.endswith("stu") else "synthetic-court"
     recipe = load_recipe(name, ["ppo.num_envs=2", "ppo.horizon=8", "ppo.buffer_size=0", "ppo.total_steps=200",
                                 "model.embed=16", "model.hidden=32", 'data.extra_train=""', "run.threads=1",
-                                "ppo.minibatch=128", "data.procedural_scenes=2"])
+                                "ppo.minibatch=128", "data.procedural_scenes=2", 'ppo.select_suite=""'])
     cfg = recipe.config
     if cfg.phases:  # bring the phases inside the short run
         cfg = replace(cfg, phases=tuple(replace(p, at_step=100) for p in cfg.phases))
@@ -158,3 +158,27 @@ def test_a_short_run_of_each_recipe_trains_end_to_end(tmp_path, name):
         assert len(task.dataset.splits["train"]) == 4 * len(real.splits["train"]) + 2
         assert task.val_ids == real.splits["val"] and task.training.yaw_range == (-35.0, 35.0)
     assert (tmp_path / "recipe.toml").read_text() == recipe.text
+
+
+def test_selection_on_a_suites_validation_part_chooses_best_pt(tmp_path):
+    """ppo.select_suite: the suite's validation entries of the data set's kind are scored at every validation and
+    best.pt is chosen on the mean objective; its test entries are never built."""
+    import csv
+
+    from tests.training.test_train import _tiny, crowd
+    from rllabel.training.ppo import train
+
+    suite = tmp_path / "mine.toml"
+    suite.write_text('format = 1\nname = "mine"\n'
+                     '[[entry]]\nname = "crowded-val"\npart = "val"\nwin = false\nbuild = "synthetic"\n'
+                     'objects = 6\nseeds = [77001]\n'
+                     '[[entry]]\nname = "never-built"\npart = "test"\nwin = true\nbuild = "eth"\n'
+                     'file = "no/such/file.txt"\nwindows = [0]\n')
+    cfg = _tiny(select_suite=str(suite))
+    train(crowd(), cfg, tmp_path / "run", progress=False, tensorboard=False)
+    rows = list(csv.DictReader(open(tmp_path / "run" / "progress.csv")))
+    assert rows[0]["select/crowded-val/objective"] != ""
+    mean = [(float(r["val/objective"]) + float(r["select/crowded-val/objective"])) / 2 for r in rows]
+    assert [float(r["select/objective"]) for r in rows] == pytest.approx(mean)
+    best = torch.load(tmp_path / "run" / "best.pt", weights_only=True)
+    assert best["train"]["step"] == int(rows[mean.index(min(mean))]["step"])
