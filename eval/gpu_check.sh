@@ -57,7 +57,7 @@ else
 fi
 
 step "device tests (pytest -m device)"
-timeout 120 "$PY" -m pytest -q -rs -p no:cacheprovider -m device tests/training/test_device.py || status=1
+timeout -k 10 120 "$PY" -m pytest -q -rs -p no:cacheprovider -m device tests/training/test_device.py || status=1
 
 DATASET=${DATASET:-nba}
 if [ "$DATASET" = nba ] && ! "$PY" -c "import sys; from rllabel.data import data_root; sys.exit(data_root() is None)" 2>/dev/null; then
@@ -66,7 +66,7 @@ if [ "$DATASET" = nba ] && ! "$PY" -c "import sys; from rllabel.data import data
 fi
 for width in $WIDTHS; do
   step "bench train --device $DEVICE --embed ${width%/*} --hidden ${width#*/} --workers $WORKERS ($DATASET)"
-  timeout 110 "$PY" -m rllabel.cli bench train --dataset "$DATASET" --device "$DEVICE" --workers "$WORKERS" \
+  timeout -k 10 110 "$PY" -m rllabel.cli bench train --dataset "$DATASET" --device "$DEVICE" --workers "$WORKERS" \
     --iterations "$ITERATIONS" --embed "${width%/*}" --hidden "${width#*/}" || status=1
 done
 step "done, status $status"
