@@ -463,7 +463,7 @@ def suite_rows(summary: dict) -> tuple[list[str], list[list[str]]]:
         for name, why in e["not_applicable"].items():
             rows.append(lead + [name, "n/a: " + " ".join(why.split()), "", "", "", "", "", ""])
     for name in summary.get("pending", []):
-        rows.append([name, "", "", "", "", "not run (the run stopped before it)", "", "", "", "", "", ""])
+        rows.append([name, "", "", "", "", "not run (still to come, or the run stopped before it)", "", "", "", "", "", ""])
     return head, rows
 
 
