@@ -40,7 +40,7 @@ def _vsp_count(path: Path, line: str, line_no: int, what: str) -> int:
     head = line.split(" - ", 1)[0].strip()
     try:
         value = int(float(head))
-    except ValueError:
+    except (ValueError, OverflowError):  # not a number, or an infinite one ('1e400')
         raise DataError(f"{path}: line {line_no}: expected the {what}, got {line.strip()[:60]!r}") from None
     if value < 0 or value != float(head):
         raise DataError(f"{path}: line {line_no}: invalid {what} {head!r}")

@@ -150,9 +150,9 @@ def test_rllabel_recipe_sets_its_measured_settings_beside_the_authors():
     assert cfg.model.input_norm and (cfg.model.embed, cfg.model.hidden) == (32, 64)
     assert cfg.curriculum == ((0.0, 10 ** 6),)  # every label from the start
     assert cfg.augment == ("mirror", "reverse")
-    from rllabel.cli import _augment_arg  # --augment none turns it off; no option keeps the recipe's
+    from rllabel.training.recipe import load_recipe  # data.augment = [] turns it off; no key keeps the recipe's
 
-    assert _augment_arg(None) is None and _augment_arg("none") == () and _augment_arg("mirror, reverse") == cfg.augment
+    assert load_recipe("nba", ["data.augment=[]"]).config.augment == () and load_recipe("nba").config.augment == cfg.augment
     assert cfg.ratio == "per-component" and cfg.entropy == 0.002  # the rest is the authors' recipe
     assert train_config("stu", recipe="rllabel").horizon == 128
 

@@ -137,27 +137,26 @@ def test_a_phase_begins_at_exactly_its_step_and_prices_the_training_reward(tmp_p
 
 @pytest.mark.parametrize("name", RECIPES)
 def test_a_short_run_of_each_recipe_trains_end_to_end(tmp_path, name):
-    """Every shipped recipe, shrunk by --set values only, trains on the synthetic scenes of its setting."""
-    from rllabel.data import load_dataset
+    """Every shipped recipe, shrunk by --set values only, trains on small scenes of its setting (court or campus)."""
     from rllabel.training.ppo import train
+    from rllabel.training.task import build_task
+    from tests.training.test_train import crowd
 
-    kind = "synthetic-campus" if name.endswith("stu") else "synthetic-court"
+    court = crowd()
+    data = court if not name.endswith(("stu", "stu-mixed")) else replace(court, name="crowd-campus", kind="campus")
     recipe = load_recipe(name, ["ppo.num_envs=2", "ppo.horizon=8", "ppo.buffer_size=0", "ppo.total_steps=200",
                                 "model.embed=16", "model.hidden=32", 'data.extra_train=""', "run.threads=1",
                                 "ppo.minibatch=128", "data.procedural_scenes=2", 'ppo.select_suite=""'])
     cfg = recipe.config
     if cfg.phases:  # bring the phases inside the short run
         cfg = replace(cfg, phases=tuple(replace(p, at_step=100) for p in cfg.phases))
-    summary = train(load_dataset(kind), cfg, tmp_path, progress=False, tensorboard=False, recipe_text=recipe.text)
+    summary = train(data, cfg, tmp_path, progress=False, tensorboard=False, recipe_text=recipe.text)
     assert summary["steps"] == 200 and (tmp_path / "best.pt").is_file()
-    if name.endswith("mixed"):  # the mixture: procedural scenes joined the train split only
-        from rllabel.training.task import build_task
-
-        task = build_task(load_dataset(kind), cfg)
-        real = load_dataset(kind)
-        assert len(task.dataset.splits["train"]) == 4 * len(real.splits["train"]) + 2
-        assert task.val_ids == real.splits["val"] and task.training.yaw_range == (-35.0, 35.0)
     assert (tmp_path / "recipe.toml").read_text() == recipe.text
+    if name.endswith("mixed"):  # the mixture: procedural scenes joined the train split only
+        task = build_task(data, cfg)
+        assert len(task.dataset.splits["train"]) == 4 * len(data.splits["train"]) + 2
+        assert task.val_ids == data.splits["val"] and task.training.yaw_range == (-35.0, 35.0)
 
 
 def test_selection_on_a_suites_validation_part_chooses_best_pt(tmp_path):
