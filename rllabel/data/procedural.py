@@ -50,7 +50,7 @@ from rllabel.data.registry import KINDS, Dataset
 from rllabel.data.scenes import SCENE_DT, SCENE_FRAMES
 from rllabel.data.stats import scene_stats
 from rllabel.data.synthetic import (
-    _CAMPUS_DETOUR, _CAMPUS_DOOR_P, _CAMPUS_WIGGLE, CAMPUS_SIZE, COURT_SIZE, _edge_point, synthetic_scene,
+    _CAMPUS_DETOUR, CAMPUS_SIZE, _CAMPUS_WIGGLE, COURT_SIZE, synthetic_scene, walk_ends,
 )
 from rllabel.data.trajectories import Trajectories
 from rllabel.errors import RLLabelError
@@ -255,12 +255,7 @@ def _draw_walk(rng: np.random.Generator, half: np.ndarray, d: dict, p: Procedura
     """One arrival of a scene with draws ``d``: who walks (one person or a group abreast), along which path (from
     an edge or a doorway inside the area to another edge, with up to ``campus_turns`` corners), how fast, and
     where and for how long the walk stops, if it does."""
-    a_side, b_side = rng.choice(4, size=2, replace=False)
-    a, b = _edge_point(rng, a_side, half), _edge_point(rng, b_side, half)
-    if rng.random() < _CAMPUS_DOOR_P:
-        a = rng.uniform(-half * 0.8, half * 0.8)
-    elif rng.random() < _CAMPUS_DOOR_P / (1 - _CAMPUS_DOOR_P):
-        b = rng.uniform(-half * 0.8, half * 0.8)
+    a, b = walk_ends(rng, half)
     turns = min(_whole(rng, p.campus_turns), int(np.linalg.norm(b - a) // _MIN_LEG_M))  # no corners on a short cut
     points = _path(rng, a, b, turns, half)
     cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])

@@ -143,13 +143,7 @@ def _campus_scene(seed: int, source: str, k: int) -> Trajectories:
     times = np.arange(SCENE_FRAMES) * SCENE_DT
     tracks, present_cols = [], []
     for n in range(count):
-        a_side, b_side = rng.choice(4, size=2, replace=False)
-        a, b = _edge_point(rng, a_side, half), _edge_point(rng, b_side, half)
-        # Some walks start or end at a doorway inside the area (a building entrance), not at its edge.
-        if rng.random() < _CAMPUS_DOOR_P:
-            a = rng.uniform(-half * 0.8, half * 0.8)
-        elif rng.random() < _CAMPUS_DOOR_P / (1 - _CAMPUS_DOOR_P):
-            b = rng.uniform(-half * 0.8, half * 0.8)
+        a, b = walk_ends(rng, half)
         w = np.clip((a + b) / 2 + rng.normal(0.0, _CAMPUS_DETOUR, 2), -half * 0.9, half * 0.9)  # a gentle bend
         speed = float(np.clip(rng.normal(*_CAMPUS_SPEED), 0.6, 2.2))
         legs = np.array([np.linalg.norm(w - a), np.linalg.norm(b - w)])
@@ -173,6 +167,18 @@ def _campus_scene(seed: int, source: str, k: int) -> Trajectories:
         positions=positions, present=present, dt=SCENE_DT, ids=tuple(f"ped_{n}" for n in range(len(tracks))),
         source=source, meta={"synthetic": True, "seed": seed, "scene": k},
     )
+
+
+def walk_ends(rng: np.random.Generator, half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where a walk starts and ends: two different edges of the area, or now and then a doorway inside it (a
+    building entrance)."""
+    a_side, b_side = rng.choice(4, size=2, replace=False)
+    a, b = _edge_point(rng, a_side, half), _edge_point(rng, b_side, half)
+    if rng.random() < _CAMPUS_DOOR_P:
+        a = rng.uniform(-half * 0.8, half * 0.8)
+    elif rng.random() < _CAMPUS_DOOR_P / (1 - _CAMPUS_DOOR_P):
+        b = rng.uniform(-half * 0.8, half * 0.8)
+    return a, b
 
 
 def _edge_point(rng: np.random.Generator, side: int, half: np.ndarray) -> np.ndarray:
