@@ -265,7 +265,8 @@ def test_sigterm_during_the_first_collection_stops_at_once_and_resume_starts_aga
     assert proc.returncode == 130 and "SIGTERM: stopping the collection now" in stderr and "Traceback" not in stderr
     assert not (out / "checkpoint.pt").exists() and "--resume" in stderr
     again = subprocess.run([sys.executable, "-m", "rllabel.cli", "train", "--resume", str(out), "--total-steps", "100",
-                            "--no-progress"], capture_output=True, text=True, timeout=300)
+                            "--set", "ppo.num_envs=2", "--set", "ppo.horizon=10", "--no-progress"],
+                           capture_output=True, text=True, timeout=300)
     assert again.returncode == 0 and "starting it from step 0" in again.stderr, again.stderr[-2000:]
 
 
