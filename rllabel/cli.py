@@ -480,7 +480,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _register_experiments() -> None:
     """Register the planners and the distillation with the core (heavy: torch, MuJoCo), for commands that run
     methods; ``--help`` and argument errors never import them."""
-    import rllabel.experiments  # noqa: F401
+    import rllabel.experiments.register  # noqa: F401
 
 
 LIGHT_COMMANDS = ("cmd_data_stats", "cmd_data_download", "cmd_export", "cmd_view", "cmd_train")

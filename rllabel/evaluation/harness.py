@@ -43,7 +43,7 @@ CALIBRATION_NBA = {"no": (0.255, 0.0, 0.0), "force-published": (0.048, 0.156, 11
 BUILTIN_METHODS = ("no", "force-published", "force")
 EXTRA_METHODS: dict = {}
 """Methods that packages outside the core add by name (``register_method``): rllabel's experiments register
-the look-ahead planners here when ``rllabel.experiments`` is imported (the CLI does)."""
+the look-ahead planners here when ``rllabel.experiments.register`` is imported (the CLI does)."""
 
 
 def register_method(name: str, factory) -> None:
@@ -73,7 +73,8 @@ def parse_methods(spec: str) -> list[tuple[str, str, str | None]]:
             out.append((name, "rl", ckpt))
         else:
             extra = "".join(f"{m}, " for m in EXTRA_METHODS)
-            hint = "" if EXTRA_METHODS else " (the look-ahead planners are experiments: import rllabel.experiments)"
+            hint = ("" if EXTRA_METHODS else
+                    " (the look-ahead planners are experiments: import rllabel.experiments.register)")
             raise RLLabelError(f"unknown method {item!r}; expected {', '.join(BUILTIN_METHODS)}, {extra}authors, "
                                f"authors=FILE.onnx, NAME=authors:FILE.onnx, rl=CKPT or NAME=rl:CKPT{hint}")
     names = [n for n, _, _ in out]

@@ -120,9 +120,9 @@ def run_distillation(dataset, actor, critic, env_cfg, cfg: TrainConfig, dims, ou
         if saved.get("dims") != list(dims) or saved.get("model") != asdict(cfg.model):
             raise RLLabelError(f"{path} was written for a different model; start a new --out")
         start = {"pass": int(saved["pass"]), "data": saved["data"], "history": json.loads(saved["history"])}
-        if start["pass"] >= cfg.teacher_passes:  # distillation finished; the weights are the run's own
+        if start["pass"] >= cfg.experiment.teacher_passes:  # distillation finished; the weights are the run's own
             return start["history"]
-        log(f"resuming distillation after pass {start['pass']} of {cfg.teacher_passes}")
+        log(f"resuming distillation after pass {start['pass']} of {cfg.experiment.teacher_passes}")
         actor.load_state_dict(saved["actor"])
         critic.load_state_dict(saved["critic"])
         state["best"] = min([state["best"]] + [h["val/objective"] for h in start["history"] if "val/objective" in h])
@@ -147,8 +147,9 @@ def run_distillation(dataset, actor, critic, env_cfg, cfg: TrainConfig, dims, ou
                      "critic": critic.state_dict(), "data": data, "history": json.dumps(history)}, path)
         return rec
 
-    teacher = TeacherConfig(horizon=cfg.teacher_horizon, prediction=cfg.teacher_prediction)
-    distill(dataset, actor, critic, env_cfg, teacher, cfg.teacher_passes, cfg.teacher_updates, gamma=cfg.gamma,
+    exp = cfg.experiment
+    teacher = TeacherConfig(horizon=exp.teacher_horizon, prediction=exp.teacher_prediction)
+    distill(dataset, actor, critic, env_cfg, teacher, exp.teacher_passes, exp.teacher_updates, gamma=cfg.gamma,
             seed=cfg.seed, log=log, after_pass=after_pass, start_pass=start["pass"], data=start["data"])
     state["wall_s"] += time.perf_counter() - t0
     with open(out / "distill.json", "w") as f:

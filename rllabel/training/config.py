@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
+from rllabel.experiments.config import EXPERIMENT_FIELDS, ExperimentConfig
 from rllabel.models.config import ModelConfig
 
 
@@ -102,8 +103,6 @@ class TrainConfig:
     eval_every: int = 1
     """Updates between evaluations (the validation scenes, and the faithful reward on the train scenes; both
     deterministic, every label controlled)."""
-    residual: bool = False
-    """Train the residual variant: actions correct the tuned force baseline (see LabelEnvConfig.residual_force)."""
     reward: dict = field(default_factory=dict)
     """The training reward's terms that differ from the data set's faithful reward: ``RewardConfig`` field ->
     value (e.g. ``{"offset_path_penalty": 0.1}``; {} = the paper's reward). The one home of every training
@@ -119,8 +118,6 @@ class TrainConfig:
     """rllabel's observation option (off = the authors' observation): every neighbour also carries the signed
     share of the label's panel it overlaps on screen (``ObservationConfig.overlap``); the policy keeps it in
     evaluation, export and the runtime."""
-    residual_dead_band: float = 0.0
-    """Residual variant: corrections shorter than this count as zero (see LabelEnvConfig.residual_dead_band)."""
     augment: tuple[str, ...] = ()
     """rllabel's training-scene augmentation (() = the paper's 16 train scenes): 'mirror' and/or 'reverse'
     add the mirror images and the time-reversed copies of the train scenes (``rllabel.data.augment``)."""
@@ -135,16 +132,9 @@ class TrainConfig:
     """The seed of those scenes (the same seed, the same scenes)."""
     procedural: dict = field(default_factory=dict)
     """:class:`rllabel.data.procedural.ProceduralParams` values that differ from its defaults."""
-    teacher_passes: int = 0
-    """rllabel's distillation (residual only; 0 = off): DAgger passes of the look-ahead teacher
-    (``rllabel.experiments.lookahead``) before PPO; the actor is regressed on the teacher's corrections."""
-    teacher_prediction: str = "constant-velocity"
-    """How the teacher predicts the objects: 'constant-velocity' (what an AR system knows) or 'recorded'
-    (the recording's future, a privileged teacher)."""
-    teacher_horizon: int = 6
-    """Decisions the teacher simulates ahead per candidate."""
-    teacher_updates: int = 1000
-    """Regression updates (batch 1024) on all the data so far after each teacher pass."""
+    experiment: ExperimentConfig = field(default_factory=ExperimentConfig)
+    """rllabel's research variants (residual, dead band, look-ahead teacher; all off = the recipe), measured
+    beside the recipe and kept apart from it (:mod:`rllabel.experiments.config`)."""
     seed: int = 0
     model: ModelConfig = field(default_factory=ModelConfig)
     yaw_range: tuple[float, float] = (0.0, 0.0)
@@ -264,8 +254,13 @@ def train_config(dataset: str, preset: str = "faithful", recipe: str = "mlagents
 def config_from_dict(t: dict) -> TrainConfig:
     """A :class:`TrainConfig` from a run's ``config.json`` ``train`` entry; a run recorded before a field existed
     gets the value it actually ran with (:data:`LEGACY_PPO` for the PPO settings, older model defaults, the flat
-    reward weights as :attr:`TrainConfig.reward` and phases)."""
+    reward weights as :attr:`TrainConfig.reward` and phases, the flat research settings as
+    :attr:`TrainConfig.experiment`)."""
     t = dict(t)
+    experiment = t.get("experiment")
+    if not isinstance(experiment, ExperimentConfig):
+        flat = {k: t.pop(k) for k in EXPERIMENT_FIELDS if k in t}
+        t["experiment"] = ExperimentConfig.from_dict({**flat, **(experiment or {})})
     legacy = "buffer_size" not in t
     known = set(TrainConfig.__dataclass_fields__)
     if legacy:

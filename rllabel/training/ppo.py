@@ -65,7 +65,7 @@ def method_score(dataset, policy, env_cfg, scene_ids) -> dict:
 
 
 PRE_PPO_HOOKS: dict = {}
-"""Steps an experiment runs on the fresh actor and critic before PPO, by name (``rllabel.experiments``
+"""Steps an experiment runs on the fresh actor and critic before PPO, by name (``rllabel.experiments.register``
 registers 'distill', the look-ahead teacher's DAgger passes); each is called as
 ``hook(dataset, actor, critic, env_cfg, cfg, dims, out, state, log)`` and returns its history."""
 
@@ -182,10 +182,10 @@ def prepare_networks(task: TrainingTask, learner: Learner, cfg: TrainConfig, dim
     state["warm_start_done"] = int(saved.get("warm_start_done", cfg.warm_start_steps)) if saved else 0
     if cfg.warm_start_steps and cfg.warm_start_steps > state["warm_start_done"]:
         run_warm_start(task, learner, cfg, dims, out, state, log)
-    if cfg.teacher_passes:
+    if cfg.experiment.teacher_passes:
         if "distill" not in PRE_PPO_HOOKS:
-            raise RLLabelError("teacher_passes is rllabel's distillation experiment: import rllabel.experiments "
-                               "(the rllabel command does) to enable it")
+            raise RLLabelError("teacher_passes is rllabel's distillation experiment: import "
+                               "rllabel.experiments.register (the rllabel command does) to enable it")
         state["distill"] = PRE_PPO_HOOKS["distill"](task.dataset, actor, critic, task.reward_at(0), cfg, dims,
                                                     out.path, state, log)
         save_state(out, learner, task.env, cfg, dims, state, None)
@@ -208,7 +208,7 @@ def run_warm_start(task: TrainingTask, learner: Learner, cfg: TrainConfig, dims,
         log(f"interrupted during the warm start: checkpoint saved after update {state['warm_start_done']} of "
             f"{cfg.warm_start_steps} in {out.checkpoint}; continue with --resume {out.path}")
         raise KeyboardInterrupt
-    if not cfg.residual:  # explore around the imitated policy, not away from it
+    if not cfg.experiment.residual:  # explore around the imitated policy, not away from it
         with torch.no_grad():
             actor_net(learner.actor).log_std.fill_(cfg.warm_start_log_std)
     atomic_save(policy_state(learner.actor, dims, cfg.model, task.dataset.name,

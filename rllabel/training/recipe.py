@@ -4,9 +4,10 @@ A recipe has the sections ``[recipe]`` (name, description, the data set whose de
 ``[task]`` (viewpoint randomisation, exploring starts, the overlap observation, and ``[task.reward]``: every
 training reward term that differs from the paper's), ``[data]`` (extra train scenes, augmentation), ``[model]``,
 ``[ppo]``, ``[run]`` (threads, collector workers, device: how a run is executed, not what it learns),
-``[experiment]`` (rllabel's research variants: residual, look-ahead teacher) and ``[[phases]]`` (reward terms
-that switch on at a step or fraction of training). Keys a section does not name keep the data set's defaults
-(the authors' ML-Agents settings, :func:`rllabel.training.config.train_config`).
+``[experiment]`` (rllabel's research variants, measured beside the recipe: residual, look-ahead teacher; the
+configuration's ``experiment`` block) and ``[[phases]]`` (reward terms that switch on at a step or fraction of
+training). Keys a section does not name keep the data set's defaults (the authors' ML-Agents settings,
+:func:`rllabel.training.config.train_config`).
 
 ``rllabel train --recipe FILE --set ppo.seed=1`` resolves the file (and ``--set`` values, parsed as TOML values)
 into a :class:`~rllabel.training.config.TrainConfig`; the file's text is copied into the run folder and the
@@ -20,6 +21,7 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 from rllabel.errors import RLLabelError
+from rllabel.experiments.config import EXPERIMENT_FIELDS, ExperimentConfig
 from rllabel.training.config import Phase, TrainConfig, train_config
 
 SECTIONS = {
@@ -33,11 +35,11 @@ SECTIONS = {
                            "reward_scale", "curriculum", "warm_start_steps", "warm_start_log_std", "init_from",
                            "eval_every", "seed", "select_suite")},
     "run": {"threads": "threads", "workers": "workers", "device": "device"},
-    "experiment": {k: k for k in ("residual", "residual_dead_band", "teacher_passes", "teacher_prediction",
-                                  "teacher_horizon", "teacher_updates")},
+    "experiment": {k: f"experiment.{k}" for k in EXPERIMENT_FIELDS},
 }
-"""Recipe section -> key -> :class:`TrainConfig` field (``[model]`` maps onto ``ModelConfig``, ``[task.reward]``
-onto ``RewardConfig``, ``[[phases]]`` onto :class:`Phase`)."""
+"""Recipe section -> key -> :class:`TrainConfig` field (``[experiment]`` maps onto the fields of its
+``experiment`` block, :class:`~rllabel.experiments.config.ExperimentConfig`; ``[model]`` onto ``ModelConfig``,
+``[task.reward]`` onto ``RewardConfig``, ``[[phases]]`` onto :class:`Phase`)."""
 RUN_FIELDS = tuple(SECTIONS["run"].values())
 """Fields that say how a run is executed, not what it learns: a recipe's result does not depend on them."""
 EVERY_LABEL = 10 ** 6
@@ -137,17 +139,24 @@ def resolve(doc: dict, dataset: str) -> TrainConfig:
     _no_unknown(head, {"name", "description", "dataset", "preset"}, "[recipe]")
     cfg = train_config(dataset, str(head.get("preset", "faithful")))
     values: dict = {}
+    experiment: dict = {}
     for section, mapping in SECTIONS.items():
         table = dict(doc.get(section, {}))
         reward = table.pop("reward", None) if section == "task" else None
         procedural = table.pop("procedural", None) if section == "data" else None
         _no_unknown(table, set(mapping), f"[{section}]")
         for key, value in table.items():
-            values[mapping[key]] = _field_value(mapping[key], value)
+            block, _, name = mapping[key].rpartition(".")
+            if block:  # a field of the experiment block
+                experiment[name] = _field_value(name, value, ExperimentConfig)
+            else:
+                values[name] = _field_value(name, value)
         if reward is not None:
             values["reward"] = _reward_terms(reward, "[task.reward]")
         if procedural is not None:
             values["procedural"] = _procedural(procedural)
+    if experiment:
+        values["experiment"] = replace(cfg.experiment, **experiment)
     if "model" in doc:
         values["model"] = _model(cfg, doc["model"])
     if "phases" in doc:
@@ -163,7 +172,7 @@ def _no_unknown(table, allowed: set, where: str) -> None:
         raise RLLabelError(f"unknown key {bad[0]!r} in {where} (expected one of {', '.join(sorted(allowed))})")
 
 
-def _field_value(name: str, value):
+def _field_value(name: str, value, of=TrainConfig):
     if name == "curriculum":
         if value == "all":
             return ((0.0, EVERY_LABEL),)
@@ -173,7 +182,7 @@ def _field_value(name: str, value):
         return (float(lo), float(hi))
     if name == "augment":
         return tuple(str(v) for v in value)
-    default = TrainConfig.__dataclass_fields__[name].default
+    default = of.__dataclass_fields__[name].default
     if isinstance(default, bool):
         if not isinstance(value, bool):
             raise RLLabelError(f"{name} must be true or false, not {value!r}")

@@ -51,9 +51,9 @@ class TrainingTask:
 
 def scoring_config(dataset, cfg: TrainConfig):
     """The paper's task with the run's observation and residual settings: what validation scores with."""
-    residual = profile(dataset).key if cfg.residual else None
+    residual = profile(dataset).key if cfg.experiment.residual else None
     env_cfg = config_for(dataset, residual_force=residual,
-                         residual_dead_band=cfg.residual_dead_band if residual else 0.0)
+                         residual_dead_band=cfg.experiment.residual_dead_band if residual else 0.0)
     if cfg.overlap_feature:
         env_cfg = replace(env_cfg, observation=replace(env_cfg.observation, overlap=True))
     return env_cfg
@@ -61,7 +61,7 @@ def scoring_config(dataset, cfg: TrainConfig):
 
 def build_task(dataset, cfg: TrainConfig) -> TrainingTask:
     """Training scenes (extra and augmented ones join the train split only), configurations, environment."""
-    if cfg.teacher_passes and not cfg.residual:
+    if cfg.experiment.teacher_passes and not cfg.experiment.residual:
         raise RLLabelError("the look-ahead teacher corrects the force baseline: teacher_passes needs residual")
     if cfg.workers > 1 and any(p.start(cfg.total_steps) > 0 for p in cfg.phases):
         raise RLLabelError("collection in several processes cannot switch reward terms on late; "

@@ -103,6 +103,9 @@ def test_no_import_cycle_in_the_package():
 
 APPLICATION = {"rllabel.cli"}
 """The command line composes the core with the experiments; it is not part of the core."""
+SETTINGS = {"rllabel.experiments.config"}
+"""The experiments' settings block: plain data the core's training configuration carries (and stores), not an
+experiment the core runs."""
 
 
 def test_the_core_never_imports_the_experiments():
@@ -111,7 +114,7 @@ def test_the_core_never_imports_the_experiments():
         mod = _module(p)
         if mod.startswith("rllabel.experiments") or mod in APPLICATION:
             continue
-        bad = sorted(d for d in _imports(p) if d.startswith("rllabel.experiments"))
+        bad = sorted(d for d in _imports(p) if d.startswith("rllabel.experiments") and d not in SETTINGS)
         if bad:
             offenders.append(f"{mod} imports {', '.join(bad)}")
     assert not offenders, "; ".join(offenders)
@@ -120,7 +123,7 @@ def test_the_core_never_imports_the_experiments():
 def test_the_planners_are_methods_once_the_experiments_are_imported():
     from rllabel.evaluation.harness import parse_methods
 
-    import rllabel.experiments  # noqa: F401
+    import rllabel.experiments.register  # noqa: F401
 
     assert parse_methods("force,lookahead-lean") == [("force", "force", None), ("lookahead-lean", "lookahead-lean", None)]
 

@@ -144,6 +144,19 @@ def test_old_run_configs_resume_with_the_settings_they_ran_with():
     assert train_config("nba").ratio == "per-component" and train_config("nba", recipe="legacy").ratio == "joint"
 
 
+def test_old_flat_research_settings_load_into_the_experiment_block():
+    """Run folders and checkpoints written before the block stored the research variants among the settings."""
+    from rllabel.experiments.config import ExperimentConfig
+
+    old = {**train_config("nba").to_dict(), "residual": True, "teacher_passes": 2}
+    del old["experiment"]
+    cfg = config_from_dict(old)
+    assert cfg.experiment == ExperimentConfig(residual=True, teacher_passes=2)
+    assert not hasattr(cfg, "residual") and not hasattr(cfg, "teacher_passes")
+    assert cfg.to_dict()["experiment"]["teacher_passes"] == 2 and "residual" not in cfg.to_dict()
+    assert config_from_dict(cfg.to_dict()) == cfg  # the new form reads back as written
+
+
 def test_rllabel_recipe_sets_its_measured_settings_beside_the_authors():
     cfg = train_config("nba", recipe="rllabel")
     assert (cfg.gamma, cfg.minibatch, cfg.buffer_size, cfg.clip_value) == (0.9, 256, 20_480, False)

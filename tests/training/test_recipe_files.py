@@ -67,6 +67,8 @@ BAD = {
     "zero weight": ("[task.reward]\ncrossing_penalty = 0.0", "crossing weight must be positive"),
     "phase without start": ("[[phases]]\nreward = { offset_path_penalty = 0.1 }", "exactly one of at_step"),
     "bad model": ("[model]\nembed = 30\nheads = 4", "not a multiple"),
+    "unknown experiment": ("[experiment]\ncritic_lookahead = 1", "unknown key 'critic_lookahead' in \\[experiment\\]"),
+    "experiment type": ("[experiment]\nresidual = 1", "residual must be true or false"),
 }
 
 
@@ -99,6 +101,18 @@ def test_set_values_override_the_file():
     cfg = load_recipe("stu", ["ppo.seed=3", "model.embed=32", "task.reward.crossing_penalty=0.3",
                               'data.extra_train=""']).config
     assert (cfg.seed, cfg.model.embed, cfg.reward, cfg.extra_train) == (3, 32, {"crossing_penalty": 0.3}, "")
+
+
+def test_experiment_keys_set_the_research_variants_block():
+    from rllabel.experiments.config import ExperimentConfig
+
+    assert load_recipe("nba").config.experiment == ExperimentConfig()  # the shipped recipe runs none
+    cfg = load_recipe("nba", ["experiment.residual=true", "experiment.residual_dead_band=0.1",
+                              "experiment.teacher_passes=2", "experiment.teacher_prediction=recorded"]).config
+    assert cfg.experiment == ExperimentConfig(residual=True, residual_dead_band=0.1, teacher_passes=2,
+                                              teacher_prediction="recorded")
+    text = "[experiment]\nresidual = true\nteacher_horizon = 3\n"
+    assert recipe_from_text(text).config.experiment == ExperimentConfig(residual=True, teacher_horizon=3)
 
 
 def test_phases_switch_reward_terms_and_schedules_on_at_their_step():

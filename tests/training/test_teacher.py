@@ -12,6 +12,8 @@ from rllabel.envs.config import env_config
 from rllabel.errors import RLLabelError
 from rllabel.evaluation.quick import run_quick
 from rllabel.envs.factory import make_world
+import rllabel.experiments.register  # noqa: F401  (the planners as methods, the distillation before PPO)
+from rllabel.experiments.config import ExperimentConfig
 from rllabel.experiments.lookahead import LookaheadPolicy, LookaheadTeacher, TeacherConfig
 from rllabel.models.policy import load_policy
 from rllabel.training.ppo import train
@@ -134,8 +136,8 @@ def test_every_lookahead_method_name_builds_its_planner():
 
 def test_distillation_only_run_writes_a_policy_and_resumes_by_pass(tmp_path):
     ds = crowd()
-    cfg = _tiny(total_steps=0, residual=True, teacher_passes=1, teacher_horizon=2, teacher_updates=5,
-                residual_dead_band=0.1)
+    cfg = _tiny(total_steps=0, experiment=ExperimentConfig(residual=True, teacher_passes=1, teacher_horizon=2,
+                                                           teacher_updates=5, residual_dead_band=0.1))
     summary = train(ds, cfg, tmp_path, progress=False, tensorboard=False)
     assert summary["steps"] == 0
     state = torch.load(tmp_path / "best.pt", weights_only=True)
@@ -148,11 +150,13 @@ def test_distillation_only_run_writes_a_policy_and_resumes_by_pass(tmp_path):
     (tmp_path / "checkpoint.pt").unlink()
     from dataclasses import replace
 
-    train(ds, replace(cfg, teacher_passes=2), tmp_path, resume=True, progress=False, tensorboard=False)
+    more = replace(cfg, experiment=replace(cfg.experiment, teacher_passes=2))
+    train(ds, more, tmp_path, resume=True, progress=False, tensorboard=False)
     history = json.loads((tmp_path / "distill.json").read_text())
     assert [h["pass"] for h in history] == [0, 1] and history[1]["samples"] > history[0]["samples"]
 
 
 def test_distillation_needs_the_residual_variant(tmp_path):
     with pytest.raises(RLLabelError, match="teacher_passes needs residual"):
-        train(crowd(), _tiny(teacher_passes=1), tmp_path, progress=False, tensorboard=False)
+        train(crowd(), _tiny(experiment=ExperimentConfig(teacher_passes=1)), tmp_path, progress=False,
+              tensorboard=False)
