@@ -460,20 +460,91 @@ def count_flops(fn, *args) -> int:
     return int(counter.get_total_flops())
 
 
+def interleaved_times(step, reference, reference_calls: int = 1, repeats: int = 30, min_repeats: int = 5,
+                      time_limit_s: float = 3.0, warmup: int = 3, sync=None, threads: int | None = None,
+                      clock=time.perf_counter, trace: list | None = None) -> tuple[list[float], list[float]]:
+    """Seconds of ``step(i)`` and of ``reference()`` timed alternately: step, reference, step, reference, ...
+
+    ``warmup`` untimed pairs of the same windows come first. A reference window is
+    ``reference_calls`` calls back to back, its time divided by the calls, so that both windows last about as
+    long and a process that takes a core for a moment is as likely to land in either. At most ``repeats``
+    pairs, fewer (at least ``min_repeats``) once ``time_limit_s`` (wall clock) has passed. ``clock`` reads
+    the seconds of a window (wall clock by default; ``time.process_time`` counts only the time this process
+    ran). ``sync()`` runs before and after every window (a device's queue); where ``threads`` is given,
+    torch's thread count is checked to be that before every window. The garbage collector is paused while
+    timing. ``trace`` (a list) gets ``'step'``/``'reference'`` in the order the timed windows ran."""
+    import gc
+
+    sync = sync or (lambda: None)
+    step_s, ref_s = [], []
+
+    def window(what: str, i: int, timed: bool = True) -> float:
+        if threads is not None and torch.get_num_threads() != threads:
+            raise RuntimeError(f"torch runs {torch.get_num_threads()} threads, not the {threads} asked for")
+        sync()
+        t0 = clock()
+        if what == "step":
+            step(i)
+        else:
+            for _ in range(reference_calls):
+                reference()
+        sync()
+        if timed and trace is not None:
+            trace.append(what)
+        return clock() - t0
+
+    for i in range(warmup):
+        window("step", i, timed=False), window("reference", i, timed=False)
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        t_start = time.perf_counter()
+        for i in range(repeats):
+            if i >= min_repeats and time.perf_counter() - t_start > time_limit_s:
+                break
+            step_s.append(window("step", warmup + i))
+            ref_s.append(window("reference", warmup + i) / reference_calls)
+    finally:
+        if collecting:
+            gc.enable()
+    return step_s, ref_s
+
+
 def update_efficiency(embed: int = 64, hidden: int = 128, minibatch: int = 256, threads: int = 1,
-                      device: str = "cpu", repeats: int = 30, seed: int = 0, loss_fn: str = "clipppo",
-                      time_limit_s: float = 5.0) -> dict:
+                      device: str = "cpu", repeats: int = 40, seed: int = 0, loss_fn: str = "clipppo",
+                      time_limit_s: float = 3.0, trace: list | None = None) -> dict:
     """Floating-point work per second of one PPO minibatch step over that of a square matmul of the same work.
 
     The step is the trainer's (``rllabel.training.ppo.train``): index a minibatch out of the buffer, run
     ``ClipPPOLoss`` (actor and critic forward), backward, Adam's step, read the three losses. Its work is
     counted by ``torch.utils.flop_counter.FlopCounterMode`` (matrix products; elementwise work is not
     counted, so it shows up as lost rate). The yardstick is ``torch.matmul`` of two n x n matrices with
-    2 n^3 the same work, on the same threads and device, timed interleaved with the step so that a busy
-    machine slows both alike; each is its fastest of ``repeats`` (fewer, at least 5, once ``time_limit_s`` has
-    passed). 1.0 would mean the step runs its
-    arithmetic as fast as one big matmul. ``loss_fn='plain'`` times the same step with the loss computed on
-    plain tensors (:mod:`rllabel.training.fast_update`, the same numbers) instead of ``ClipPPOLoss``.
+    2 n^3 the same work, on the same threads (checked before every timed window) and device. 1.0 would mean
+    the step runs its arithmetic as fast as one big matmul. ``loss_fn='plain'`` times the same step with the
+    loss computed on plain tensors (:mod:`rllabel.training.fast_update`, the same numbers) instead of
+    ``ClipPPOLoss``.
+
+    Timing on a busy machine (:func:`interleaved_times`): after a warm-up of both, step and matmul alternate,
+    at most ``repeats`` pairs in about ``time_limit_s`` seconds (at least 5 pairs), so that both see the same
+    load; a matmul window repeats the product about as many times as one step lasts (3 at the shipped
+    width), so that both windows are equally exposed. On one CPU thread each window is read in the process's
+    CPU time (``time.process_time``: the step runs wholly in the calling thread, autograd's CPU backward
+    included), so the moments another process holds the core drop out; with more threads, or on CUDA, it is
+    wall time. The ratio is that of the fastest window of each: contention only ever slows a window down,
+    so the minimum is the closest to the uncontended speed. On a 2-core machine running two 1-thread
+    trainings (load 4 to 5), 12 runs at the shipped width gave 0.318 to 0.336, while the medians' ratio went
+    from 0.264 to 0.325: there were stretches of seconds where the machine ran this process's code up to 2x
+    slower in CPU time, the step (interpreter- and dispatch-bound) more than the matmul, and only the
+    fastest windows stay out of them.
+
+    Why the shipped width (64/128, minibatch 256) stays near a third of the matmul rate and cannot reach 0.6:
+    its 68 matrix products are small (256 rows by 64 to 128 wide), and replayed alone, back to back, they
+    already run at only 0.64 of the 808 x 808 matmul's rate (21 ms against 14 ms, ``eval/update_profile.py``,
+    1 thread); around them, elementwise kernels, layout copies, the loss's own work and Python/autograd
+    dispatch take about 16 of the step's 36 ms, none of it counted as work. Larger products amortise both:
+    measured the same interleaved way on the same busy machine, 128/256 at minibatch 256 gave 0.64 to 0.70
+    (the step at 42 GFLOP/s against 28 at 64/128; part of the gain is the 1254 x 1254 matmul's lower rate,
+    60 against 86 GFLOP/s), 64/128 at minibatch 1024 0.44 to 0.50 and 128/256 at minibatch 1024 0.72 to 0.74.
     """
     from rllabel.training import fast_update
 
@@ -502,31 +573,34 @@ def update_efficiency(embed: int = 64, hidden: int = 128, minibatch: int = 256, 
         flops = count_flops(step, 0)
         size = max(int(round((flops / 2) ** (1 / 3))), 1)
         a, b = torch.randn(size, size, device=device), torch.randn(size, size, device=device)
-        step_s, mm_s = [], []
-        t_start = time.perf_counter()
-        for i in range(3 + repeats):
-            if i >= 8 and time.perf_counter() - t_start > time_limit_s:  # enough repeats on a slow or busy machine
-                break
-            _sync(device)
-            t0 = time.perf_counter()
-            step(i)
-            _sync(device)
-            t1 = time.perf_counter()
+
+        def matmul() -> None:
             a @ b
-            _sync(device)
-            if i >= 3:  # the first steps warm up allocators, kernels and Adam's state
-                step_s.append(t1 - t0)
-                mm_s.append(time.perf_counter() - t1)
+
+        sync = (lambda: _sync(device))
+        # One thread on the CPU does all of the step's work (autograd's CPU backward runs in the calling
+        # thread): its CPU time leaves out the moments other processes held the core.
+        cpu_clock = device == "cpu" and threads == 1
+        clock = time.process_time if cpu_clock else time.perf_counter
+        # Warm-up (allocators, kernels, Adam's state), then as many matmuls per window as one step lasts.
+        warm_step, warm_mm = interleaved_times(step, matmul, repeats=3, min_repeats=3, warmup=2, sync=sync,
+                                               threads=threads, clock=clock)
+        calls = int(min(max(round(min(warm_step) / max(min(warm_mm), 1e-9)), 1), 100))
+        step_s, mm_s = interleaved_times(step, matmul, calls, repeats=repeats, min_repeats=min(5, repeats),
+                                         time_limit_s=time_limit_s, warmup=0, sync=sync, threads=threads,
+                                         clock=clock, trace=trace)
     finally:
         torch.set_num_threads(old_threads)
-    # The fastest of the repeats: on a shared machine, what other processes disturb least (medians kept beside).
     t_step, t_mm = min(step_s), min(mm_s)
+    mm_flops = 2 * size ** 3
     return {"embed": embed, "hidden": hidden, "minibatch": minibatch, "threads": threads, "device": device,
-            "gflop": flops / 1e9, "step_ms": 1e3 * t_step, "gflop_per_s": flops / t_step / 1e9,
-            "step_ms_median": 1e3 * float(np.median(step_s)), "matmul_ms_median": 1e3 * float(np.median(mm_s)),
-            "matmul_size": size, "matmul_gflop_per_s": 2 * size ** 3 / t_mm / 1e9,
-            "update_flops_over_matmul": (flops / t_step) / (2 * size ** 3 / t_mm), "repeats": len(step_s),
-            "loss_fn": loss_fn}
+            "gflop": flops / 1e9, "flops": flops, "step_ms": 1e3 * t_step, "gflop_per_s": flops / t_step / 1e9,
+            "step_ms_median": 1e3 * float(np.median(step_s)), "matmul_ms": 1e3 * t_mm,
+            "matmul_ms_median": 1e3 * float(np.median(mm_s)), "matmul_size": size,
+            "matmul_calls_per_window": calls, "matmul_gflop_per_s": mm_flops / t_mm / 1e9,
+            "update_flops_over_matmul": (flops / t_step) / (mm_flops / t_mm),
+            "update_flops_over_matmul_median": float((flops / np.median(step_s)) / (mm_flops / np.median(mm_s))),
+            "repeats": len(step_s), "clock": "cpu" if cpu_clock else "wall", "loss_fn": loss_fn}
 
 
 def format_update_efficiency(e: dict) -> list[str]:
@@ -534,7 +608,8 @@ def format_update_efficiency(e: dict) -> list[str]:
     return [f"PPO minibatch step ({e['embed']}/{e['hidden']}, minibatch {e['minibatch']}, {e['threads']} thread(s), "
             f"{e['device']}; ClipPPOLoss forward + backward + Adam): {e['gflop']:.3f} GFLOP in {e['step_ms']:.1f} ms "
             f"= {e['gflop_per_s']:.1f} GFLOP/s; a {e['matmul_size']} x {e['matmul_size']} matmul of the same work: "
-            f"{e['matmul_gflop_per_s']:.1f} GFLOP/s",
+            f"{e['matmul_gflop_per_s']:.1f} GFLOP/s (fastest of {e.get('repeats', '?')} interleaved windows each, "
+            f"{e.get('clock', 'wall')} time)",
             f"update_flops_over_matmul: {e['update_flops_over_matmul']:.2f}"]
 
 
@@ -564,6 +639,8 @@ def bench_train(dataset, workers=(1, 2), iterations: int = 4, num_envs: int = 64
         raise RLLabelError(f"--minibatch needs a positive number of agent-steps, got {minibatch}")
     if min(embed, hidden) < 1:
         raise RLLabelError(f"--embed and --hidden need positive widths, got {embed}/{hidden}")
+    if threads is not None and threads < 1:
+        raise RLLabelError(f"--threads needs a positive number of torch threads, got {threads}")
     device = resolve_device(device)
     # The training configuration's device field, where this rllabel's trainer has one.
     on_device = {"device": device} if "device" in {f.name for f in dataclasses.fields(TrainConfig)} else {}

@@ -89,7 +89,8 @@ def cmd_bench(args) -> None:
         result = bench.bench_train(ds, workers, iterations=args.iterations,
                                    num_envs=64 if args.num_envs == 512 else args.num_envs, seed=args.seed,
                                    embed=args.embed, hidden=args.hidden, minibatch=args.minibatch,
-                                   device=args.device, log=lambda s: print(s, file=sys.stderr, flush=True))
+                                   device=args.device, threads=args.threads,
+                                   log=lambda s: print(s, file=sys.stderr, flush=True))
         bench.write_json(result, args.json)
         print(bench.format_train(result))
 
@@ -456,6 +457,8 @@ def _bench_parser(sub) -> None:
                        help="bench train: agent-steps per PPO gradient step (default: the shipped recipe's 256)")
     bench.add_argument("--device", default="cpu", choices=["cpu", "cuda", "auto"],
                        help="bench train: where the networks and PPO updates run (auto: cuda when available)")
+    bench.add_argument("--threads", type=int, default=None,
+                       help="bench train: torch threads for the runs and the update's yardstick (default: the trainer's)")
     bench.set_defaults(func=cmd_bench)
 
 

@@ -55,7 +55,7 @@ def test_bench_train_refuses_bad_device_and_sizes_in_one_line(capsys):
     """``rllabel bench train`` names the bad option and exits 2 before any training."""
     from rllabel.cli import main
 
-    bad = [["--minibatch", "0"], ["--embed", "0"], ["--embed", "18"]]
+    bad = [["--minibatch", "0"], ["--embed", "0"], ["--embed", "18"], ["--threads", "0"]]
     if not torch.cuda.is_available():
         bad.append(["--device", "cuda"])
     for args in bad:
