@@ -96,6 +96,7 @@ def test_force_with_a_bad_recipe_loses_nothing(tmp_path, capsys):
 
 
 def test_first_signal_during_an_update_waits_and_a_second_stops_at_once(capsys):
+    before = signal.getsignal(signal.SIGINT)  # a background job's shell ignores SIGINT: restored as it was
     with Interrupts() as signals:
         os.kill(os.getpid(), signal.SIGINT)  # during an update: noted and said, not raised
         assert signals.requested
@@ -103,7 +104,7 @@ def test_first_signal_during_an_update_waits_and_a_second_stops_at_once(capsys):
         with pytest.raises(KeyboardInterrupt):
             os.kill(os.getpid(), signal.SIGTERM)
     assert "again: stopping at once" in capsys.readouterr().err
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before
 
 
 def test_a_signal_during_collection_stops_it_at_once(capsys):
