@@ -5,6 +5,10 @@ from __future__ import annotations
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+# torch's OpenMP threads spin while they wait; on a busy machine (CI beside other jobs) two spinning threads of
+# a tiny network make a 20 s training command take a minute. Passive waiting, set before torch starts its
+# threads and inherited by every command a test runs, keeps the tests' time close to a quiet machine's.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import numpy as np
 import pytest

@@ -1,17 +1,14 @@
-"""The shipped policies load safely, are direct policies that export and run in the AR runtime, and hold
-their measured place against the yardsticks on the real test scenes.
+"""The shipped policies load safely, score what their model cards say, are direct policies, and export and run
+in the AR runtime as they run in the environment.
 
 Both ``policies/nba.pt`` and ``policies/stu.pt`` are direct policies trained by ``rllabel train`` (no force
-baseline inside them). On the six NBA test scenes, scored by the same harness as the README's Table 2, the
-NBA one must have fewer occlusions and fewer leader crossings than both the tuned force baseline and the
-authors' trained policy, and less extra distance than the authors' policy. The STU one must have fewer
-occlusions and fewer crossings than both; it does not yet have less extra distance than the authors' policy
-(README, "Where it stands"), so that is not pinned. Each must export to ONNX and run in the AR runtime as it
-runs in the environment.
+baseline inside them). Their test-scene scores are pinned to the model cards' tables as a regression guard:
+which file ships is decided on validation scenes, never by a check of the test scenes.
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -27,10 +24,12 @@ POLICIES = Path(__file__).resolve().parents[2] / "policies"
 DATA_FOLDER = {"nba": "nba", "stu": "ucy"}  # the data folder each shipped policy's scenes are read from
 
 
-def _fewer_occlusions_and_crossings(rl: dict, **yardsticks: dict) -> None:
-    for name, other in yardsticks.items():
-        assert rl["OCC"] < other["OCC"] and rl["INT"] < other["INT"], (
-            f"rl OCC/INT {rl['OCC']:.4f}/{rl['INT']:.4f} vs {name} {other['OCC']:.4f}/{other['INT']:.4f}")
+def card_test_scores(name: str) -> tuple[float, float, float]:
+    """OCC, INT and DIST (m) that ``policies/<name>.md`` states for the shipped file on the test scenes."""
+    card = (POLICIES / f"{name}.md").read_text()
+    row = re.search(rf"^\| `rl` = `policies/{name}\.pt` \|([^|]+)\|([^|]+)\|([^|]+)\|", card, re.M)
+    assert row, f"policies/{name}.md has no test-table row for policies/{name}.pt"
+    return tuple(float(cell.strip().strip("*")) for cell in row.groups())
 
 
 @pytest.mark.parametrize("name", ["nba", "stu"])
@@ -43,27 +42,19 @@ def test_shipped_policy_loads_with_weights_only(name):
     assert path.stat().st_size < 5 * 2**20
 
 
-def test_shipped_nba_policy_beats_force_and_the_authors_policy_on_the_test_scenes():
-    require_real_data("nba")
-    require_real_data("authors_models")
-    ds = load_dataset("nba")
-    methods = parse_methods(f"no,force-published,force,authors,rl={POLICIES / 'nba.pt'}")
-    scores = evaluate(ds, "test", methods, log=lambda *a, **k: None)["methods"]
-    rl, force, authors = scores["rl"], scores["force"], scores["authors"]
-    assert rl["OCC"] < 0.5 * scores["no"]["OCC"]
-    assert rl["INT"] < 0.5 * scores["force-published"]["INT"]
-    _fewer_occlusions_and_crossings(rl, force=force, authors=authors)
-    assert rl["DIST_m"] < authors["DIST_m"], f"rl DIST {rl['DIST_m']:.2f} m vs authors {authors['DIST_m']:.2f} m"
-
-
-def test_shipped_stu_policy_has_fewer_occlusions_and_crossings_than_force_and_the_authors_policy():
-    require_real_data(DATA_FOLDER["stu"])
-    require_real_data("authors_models")
-    ds = load_dataset("stu")
-    methods = parse_methods(f"force,authors,rl={POLICIES / 'stu.pt'}")
-    scores = evaluate(ds, "test", methods, log=lambda *a, **k: None)["methods"]
-    rl, force, authors = scores["rl"], scores["force"], scores["authors"]
-    _fewer_occlusions_and_crossings(rl, force=force, authors=authors)
+@pytest.mark.parametrize("name", ["nba", "stu"])
+def test_shipped_policy_scores_what_its_model_card_says_on_the_test_scenes(name):
+    """A regression guard, never a selection: the shipped file, scored by the harness behind Table 2 on the
+    data set's test scenes, gives the OCC, INT and DIST its model card states (to the card's 3 decimals / cm).
+    A change to the environment, the metrics or the file that moves a number fails here; which seed ships is
+    decided on validation scenes alone (policies/README.md), so this check holds whatever file is chosen once
+    its card is written."""
+    require_real_data(DATA_FOLDER[name])
+    ds = load_dataset(name)
+    rl = evaluate(ds, "test", parse_methods(f"rl={POLICIES / f'{name}.pt'}"), log=lambda *a, **k: None)["methods"]["rl"]
+    occ, inter, dist = card_test_scores(name)
+    measured = (round(rl["OCC"], 3), round(rl["INT"], 3), round(rl["DIST_m"], 2))
+    assert measured == (occ, inter, dist), f"policies/{name}.pt scores {measured}, its card says {(occ, inter, dist)}"
 
 
 @pytest.mark.parametrize("name", ["nba", "stu"])

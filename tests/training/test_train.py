@@ -175,10 +175,11 @@ def test_cli_train_runs_and_reports(tmp_path):
 
 @pytest.mark.slow
 def test_a_short_run_learns_to_cut_occlusion(tmp_path):
-    """A couple of minutes of PPO on the crowded row must cut OCC by at least 30 % against random actions."""
+    """About a minute of PPO on the crowded row must cut OCC by at least 30 % against random actions (60k
+    steps reached 0.14 of random's OCC when measured on 2026-12-23, 160k steps 0.07)."""
     ds = crowd(frames=76, n_scenes=6)
-    cfg = _tiny(total_steps=160_000, num_envs=16, horizon=30, minibatch=1024, lr=1e-3, eval_every=10,
-                model=ModelConfig(embed=32, hidden=64), threads=2, entropy=0.0)
+    cfg = _tiny(total_steps=60_000, num_envs=16, horizon=30, minibatch=1024, lr=1e-3, eval_every=3,
+                model=ModelConfig(embed=32, hidden=64), threads=1, entropy=0.0)
     train(ds, cfg, tmp_path, progress=False, tensorboard=False)
     env_cfg = env_config("nba")
     learned = run_quick(make_world([ds.scenes[i] for i in (0, 1, 2, 3)], "court", env_cfg),
