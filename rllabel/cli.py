@@ -264,7 +264,8 @@ def cmd_view(args) -> None:
 
             return load_dataset(name)
     try:
-        viewer = serve(playback, host=args.host, port=args.port, data_root=data_root(), heatmap_source=heatmap_source)
+        viewer = serve(playback, host=args.host, port=args.port, data_root=data_root(), heatmap_source=heatmap_source,
+                       heatmap_grid=args.heatmap_grid)
     except OSError as err:
         raise RLLabelError(f"cannot serve on {args.host}:{args.port} ({err.strerror or err})") from None
     if viewer.port != args.port:
@@ -400,6 +401,17 @@ def _heatmap_parser(sub) -> None:
     hm.set_defaults(func=cmd_heatmap)
 
 
+def _heatmap_grid(text: str) -> int:
+    """``--heatmap-grid``: a whole number from 2 to 100 (a grid of 100 x 100 is 10,000 copies of the scene)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if not 2 <= n <= 100:
+        raise argparse.ArgumentTypeError(f"{n} is outside 2-100")
+    return n
+
+
 def _view_parser(sub) -> None:
     view = sub.add_parser("view", help="watch a scene's label layouts in the browser (viser)")
     view.add_argument("--dataset", default=None, help="nba (default), stu, synthetic-court, synthetic-campus or a PATH")
@@ -409,6 +421,8 @@ def _view_parser(sub) -> None:
     view.add_argument("--from", dest="source", default=None, metavar="DIR", help="play the rollouts of rllabel eval --out DIR")
     view.add_argument("--host", default="127.0.0.1", help="interface to bind (default loopback only)")
     view.add_argument("--port", type=int, default=8080)
+    view.add_argument("--heatmap-grid", type=_heatmap_grid, default=30, metavar="N",
+                      help="actions per side of the value heatmap (default 30; its cost grows with N x N)")
     view.set_defaults(func=cmd_view)
 
 

@@ -34,6 +34,16 @@ def test_view_refuses_a_bad_port_before_loading(port):
     assert r.returncode == 2 and "--port" in r.stderr and "Traceback" not in r.stderr
 
 
+@pytest.mark.parametrize("grid", ["1", "101", "many"])
+def test_view_refuses_a_bad_heatmap_grid_in_one_line(grid, capsys):
+    from rllabel.cli import main
+
+    with pytest.raises(SystemExit) as stop:
+        main(["view", "--dataset", "synthetic-court", "--heatmap-grid", grid])
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and "--heatmap-grid" in err and "Traceback" not in err
+
+
 @pytest.mark.parametrize("host", ["999.1.1.1", "example.invalid"])
 def test_view_refuses_a_bad_host(host):
     r = _run("view", "--dataset", "synthetic-court", "--host", host)

@@ -68,12 +68,14 @@ class LabelViewer:
     """A running viser server showing ``playback``; ``stop()`` frees its port."""
 
     def __init__(self, playback: Playback, host: str = "127.0.0.1", port: int = 8080, data_root=None,
-                 heatmap_source=None):
+                 heatmap_source=None, heatmap_grid: int = 30):
         import viser
 
         self.pb = playback
         self.heatmap_source = heatmap_source
         """Callable (method name) -> (dataset, checkpoint) for heatmaps, or None when unavailable."""
+        self.heatmap_grid = int(heatmap_grid)
+        """Actions per side of the heatmap: its cost is a rollout of grid x grid copies of the scene."""
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.frame = 0
         self._frame_f = 0.0
@@ -390,7 +392,7 @@ class LabelViewer:
         dataset = self.heatmap_source()
         cfg = config_for(dataset)
         return value_heatmap(self.pb.methods[method].checkpoint, dataset, cfg, self.pb.scene, slot,
-                             frame // cfg.physics_steps_per_decision)
+                             frame // cfg.physics_steps_per_decision, grid=self.heatmap_grid)
 
     def draw_heatmap(self, hm: dict, method: str, slot: int, frame: int) -> None:
         import matplotlib

@@ -50,7 +50,7 @@ def server():
     require_chromium()
     port = free_port()
     cmd = [sys.executable, "-m", "rllabel.cli", "view", "--dataset", "nba", "--scene", "0", "--port", str(port),
-           "--methods", f"no,force,rl={ROOT / 'policies' / 'nba.pt'}"]
+           "--methods", f"no,force,rl={ROOT / 'policies' / 'nba.pt'}", "--heatmap-grid", "12"]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             env={**os.environ, "PYTHONUNBUFFERED": "1"})
     url, lines, t0 = None, [], time.time()
