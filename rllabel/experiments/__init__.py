@@ -2,12 +2,11 @@
 
 The core (every other subpackage) is the paper's task, its baselines, the authors' policies as a method,
 the ML-Agents PPO recipe, evaluation, the viewer and the runtime; it never imports this package (a test
-checks), except :mod:`rllabel.experiments.config`, the plain settings block a training configuration carries.
+checks); the research variants' settings are a plain block of the core's training configuration
+(:class:`rllabel.training.experiment.ExperimentConfig`, a recipe's ``[experiment]`` section).
 Importing this package itself is cheap (it imports nothing). What lives here plugs into the core through its
 registries when :mod:`rllabel.experiments.register` is imported, as the ``rllabel`` command does:
 
-* ``config``: :class:`~rllabel.experiments.config.ExperimentConfig`, the research variants' settings
-  (``TrainConfig.experiment``, a recipe's ``[experiment]`` section);
 * ``lookahead``: the look-ahead planner (the rollout algorithm over the tuned force baseline), registered as
   the methods ``lookahead``, ``lookahead-oracle``, ``lookahead-wide``, ``lookahead-wide-oracle`` and
   ``lookahead-lean`` of ``rllabel eval --methods``;

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-from rllabel.experiments.config import EXPERIMENT_FIELDS, ExperimentConfig
+from rllabel.training.experiment import EXPERIMENT_FIELDS, ExperimentConfig
 from rllabel.models.config import ModelConfig
 
 
@@ -134,7 +134,7 @@ class TrainConfig:
     """:class:`rllabel.data.procedural.ProceduralParams` values that differ from its defaults."""
     experiment: ExperimentConfig = field(default_factory=ExperimentConfig)
     """rllabel's research variants (residual, dead band, look-ahead teacher; all off = the recipe), measured
-    beside the recipe and kept apart from it (:mod:`rllabel.experiments.config`)."""
+    beside the recipe and kept apart from it (:mod:`rllabel.training.experiment`)."""
     seed: int = 0
     model: ModelConfig = field(default_factory=ModelConfig)
     yaw_range: tuple[float, float] = (0.0, 0.0)

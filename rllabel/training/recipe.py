@@ -21,7 +21,7 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 from rllabel.errors import RLLabelError
-from rllabel.experiments.config import EXPERIMENT_FIELDS, ExperimentConfig
+from rllabel.training.experiment import EXPERIMENT_FIELDS, ExperimentConfig
 from rllabel.training.config import Phase, TrainConfig, train_config
 
 SECTIONS = {
@@ -38,7 +38,7 @@ SECTIONS = {
     "experiment": {k: f"experiment.{k}" for k in EXPERIMENT_FIELDS},
 }
 """Recipe section -> key -> :class:`TrainConfig` field (``[experiment]`` maps onto the fields of its
-``experiment`` block, :class:`~rllabel.experiments.config.ExperimentConfig`; ``[model]`` onto ``ModelConfig``,
+``experiment`` block, :class:`~rllabel.training.experiment.ExperimentConfig`; ``[model]`` onto ``ModelConfig``,
 ``[task.reward]`` onto ``RewardConfig``, ``[[phases]]`` onto :class:`Phase`)."""
 RUN_FIELDS = tuple(SECTIONS["run"].values())
 """Fields that say how a run is executed, not what it learns: a recipe's result does not depend on them."""

@@ -103,9 +103,6 @@ def test_no_import_cycle_in_the_package():
 
 APPLICATION = {"rllabel.cli"}
 """The command line composes the core with the experiments; it is not part of the core."""
-SETTINGS = {"rllabel.experiments.config"}
-"""The experiments' settings block: plain data the core's training configuration carries (and stores), not an
-experiment the core runs."""
 
 
 def test_the_core_never_imports_the_experiments():
@@ -114,7 +111,7 @@ def test_the_core_never_imports_the_experiments():
         mod = _module(p)
         if mod.startswith("rllabel.experiments") or mod in APPLICATION:
             continue
-        bad = sorted(d for d in _imports(p) if d.startswith("rllabel.experiments") and d not in SETTINGS)
+        bad = sorted(d for d in _imports(p) if d.startswith("rllabel.experiments"))
         if bad:
             offenders.append(f"{mod} imports {', '.join(bad)}")
     assert not offenders, "; ".join(offenders)

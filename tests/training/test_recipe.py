@@ -146,7 +146,7 @@ def test_old_run_configs_resume_with_the_settings_they_ran_with():
 
 def test_old_flat_research_settings_load_into_the_experiment_block():
     """Run folders and checkpoints written before the block stored the research variants among the settings."""
-    from rllabel.experiments.config import ExperimentConfig
+    from rllabel.training.experiment import ExperimentConfig
 
     old = {**train_config("nba").to_dict(), "residual": True, "teacher_passes": 2}
     del old["experiment"]

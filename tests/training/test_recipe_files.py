@@ -104,7 +104,7 @@ def test_set_values_override_the_file():
 
 
 def test_experiment_keys_set_the_research_variants_block():
-    from rllabel.experiments.config import ExperimentConfig
+    from rllabel.training.experiment import ExperimentConfig
 
     assert load_recipe("nba").config.experiment == ExperimentConfig()  # the shipped recipe runs none
     cfg = load_recipe("nba", ["experiment.residual=true", "experiment.residual_dead_band=0.1",

@@ -13,7 +13,7 @@ from rllabel.errors import RLLabelError
 from rllabel.evaluation.quick import run_quick
 from rllabel.envs.factory import make_world
 import rllabel.experiments.register  # noqa: F401  (the planners as methods, the distillation before PPO)
-from rllabel.experiments.config import ExperimentConfig
+from rllabel.training.experiment import ExperimentConfig
 from rllabel.experiments.lookahead import LookaheadPolicy, LookaheadTeacher, TeacherConfig
 from rllabel.models.policy import load_policy
 from rllabel.training.ppo import train
