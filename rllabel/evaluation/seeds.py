@@ -92,9 +92,10 @@ def seed_mean_entry(seeds: list[Seed], entry: str, label: str = "mean") -> dict:
                     _same_rival(rival, rivals[rival][0], scores[rival], entry or str(folder))
                 else:
                     rivals[rival] = (scores[rival], _headline(folder, rival))
-    scenes = sorted(set.intersection(*(set(v) for v in per.values())))
-    if len(scenes) != len(next(iter(per.values()))):
-        raise RLLabelError(f"{entry or 'eval'}: the seeds were scored on different scenes")
+    scene_sets = [set(v) for v in per.values()] + [set(v[0]) for v in rivals.values()]
+    if any(s != scene_sets[0] for s in scene_sets):
+        raise RLLabelError(f"{entry or 'eval'}: the seeds and rivals were scored on different scenes")
+    scenes = sorted(scene_sets[0])
     table = {label: {s: {k: float(np.mean([v[s][k] for v in per.values()])) for k in PAIRED} for s in scenes}}
     table.update({r: v[0] for r, v in rivals.items()})
     return {"seeds": len(seeds), "scenes": len(scenes),

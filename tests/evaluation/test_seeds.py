@@ -78,3 +78,11 @@ def test_suite_folders_pair_entry_by_entry_and_the_script_exits_cleanly(tmp_path
     bad = subprocess.run([sys.executable, str(script), f"{tmp_path}/s0:mix", f"{tmp_path}/nowhere:mix"],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "no per_scene.csv" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_seeds_scored_on_other_scenes_are_refused(tmp_path):
+    s0 = write_eval(tmp_path / "s0", "mix", FORCE)
+    fewer = {k: v for k, v in FORCE.items() if k != 2}
+    s1 = write_eval(tmp_path / "s1", "mix", fewer, force=FORCE)
+    with pytest.raises(RLLabelError, match="different scenes"):
+        seed_mean([Seed(s0, "mix"), Seed(s1, "mix")])
