@@ -44,20 +44,35 @@ BUILTIN_METHODS = ("no", "force-published", "force")
 EXTRA_METHODS: dict = {}
 """Methods that packages outside the core add by name (``register_method``): rllabel's experiments register
 the look-ahead planners here when ``rllabel.experiments.register`` is imported (the CLI does)."""
+CHECKPOINT_METHODS: set = set()
+"""The registered methods that act with a trained policy file, named like ``rl``: ``KIND=CKPT`` or
+``NAME=KIND:CKPT`` (the look-ahead planner over a learned policy, ``lookahead-rl``)."""
 
 
-def register_method(name: str, factory) -> None:
-    """Make ``name`` a method of ``--methods``: ``factory(config, profile, dataset_name)`` returns its policy."""
+def register_method(name: str, factory, checkpoint: bool = False) -> None:
+    """Make ``name`` a method of ``--methods``: ``factory(config, profile, dataset_name)`` returns its policy;
+    with ``checkpoint`` the method takes a policy file (``name=CKPT``) and the factory gets it as a fourth argument."""
     if name in BUILTIN_METHODS or name in ("authors", "rl"):
         raise RLLabelError(f"method {name!r} is built in and cannot be replaced")
     EXTRA_METHODS[name] = factory
+    (CHECKPOINT_METHODS.add if checkpoint else CHECKPOINT_METHODS.discard)(name)
+
+
+def takes_checkpoint(kind: str) -> bool:
+    """Whether a method kind acts with a trained rllabel policy file (``rl`` and the registered ones)."""
+    return kind == "rl" or kind in CHECKPOINT_METHODS
 
 
 def parse_methods(spec: str) -> list[tuple[str, str, str | None]]:
     """'no,force,rl=CKPT,best=rl:CKPT' -> [(name, kind, checkpoint)]."""
     out = []
     for item in [s.strip() for s in spec.split(",") if s.strip()]:
-        if item in BUILTIN_METHODS or item in EXTRA_METHODS:
+        named = _checkpoint_method(item)
+        if named:
+            out.append(named)
+        elif item in CHECKPOINT_METHODS:
+            raise RLLabelError(f"method {item!r} acts with a trained policy: {item}=CKPT or NAME={item}:CKPT")
+        elif item in BUILTIN_METHODS or item in EXTRA_METHODS:
             out.append((item, item, None))
         elif item == "authors":
             out.append(("authors", "authors", None))
@@ -84,11 +99,22 @@ def parse_methods(spec: str) -> list[tuple[str, str, str | None]]:
         if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.+-]*", name):
             raise RLLabelError(f"method name {name!r} cannot name a rollouts/ folder: use letters, digits and "
                                "'_', '-', '.', '+' (not starting with a symbol)")
-        if kind == "rl" and not path.strip():
-            raise RLLabelError(f"method {name!r} names no checkpoint file (rl=CKPT or NAME=rl:CKPT)")
+        if takes_checkpoint(kind) and not path.strip():
+            raise RLLabelError(f"method {name!r} names no checkpoint file ({kind}=CKPT or NAME={kind}:CKPT)")
     if not out:
         raise RLLabelError("no methods given")
     return out
+
+
+def _checkpoint_method(item: str) -> tuple[str, str, str] | None:
+    """``KIND=CKPT`` or ``NAME=KIND:CKPT`` for a registered checkpoint-taking KIND, else None."""
+    for kind in sorted(CHECKPOINT_METHODS, key=len, reverse=True):  # the longest kind first: a-b before a
+        if item.startswith(kind + "="):
+            return kind, kind, item[len(kind) + 1:]
+        if f"={kind}:" in item:
+            name, path = item.split(f"={kind}:", 1)
+            return name, kind, path
+    return None
 
 
 def make_policy(kind: str, config, dataset, checkpoint: str | None = None, scenes=None):
@@ -113,6 +139,8 @@ def make_policy(kind: str, config, dataset, checkpoint: str | None = None, scene
         from rllabel.baselines.force import TUNED, ForceBaseline
 
         return ForceBaseline(config, TUNED[prof.key])
+    if kind in CHECKPOINT_METHODS:
+        return EXTRA_METHODS[kind](config, prof, dataset_name, checkpoint)
     if kind in EXTRA_METHODS:
         return EXTRA_METHODS[kind](config, prof, dataset_name)
     if kind == "authors":

@@ -322,11 +322,11 @@ def _with_shipped(items: list[str], kind: str) -> str:
 
 def suite_methods(spec: str) -> list[str]:
     """Check a ``--methods`` list once, before anything runs: known names, and every file the user names exists."""
-    from rllabel.evaluation.harness import parse_methods
+    from rllabel.evaluation.harness import parse_methods, takes_checkpoint
 
     items = [s.strip() for s in spec.split(",") if s.strip()]
     for _, kind, ckpt in parse_methods(_with_shipped(items, "court")):
-        if ckpt and kind == "rl" and not Path(ckpt).is_file():
+        if ckpt and takes_checkpoint(kind) and not Path(ckpt).is_file():
             raise SuiteError(f"checkpoint {ckpt} does not exist")
     return items
 
@@ -336,13 +336,15 @@ def not_applicable(method: tuple, dataset) -> str | None:
     from rllabel.envs import config_for
     from rllabel.profiles import profile
 
+    from rllabel.evaluation.harness import takes_checkpoint
+
     _, kind, ckpt = method
     try:
         if kind == "authors":
             from rllabel.models.authors import resolve_model
 
             resolve_model(ckpt, profile(dataset).key)
-        elif kind == "rl":
+        elif takes_checkpoint(kind):
             if not Path(ckpt).is_file():
                 return f"{ckpt} is missing"
             from rllabel.models.policy import load_policy

@@ -36,6 +36,26 @@ def team_returns(world: LabelWorld, first_actions: np.ndarray, decisions: int) -
     return ret
 
 
+def constant_velocity_bank(world: LabelWorld, horizon: int) -> SceneBank:
+    """One scene per environment of ``world``: every present object keeps its current velocity for ``horizon``
+    decisions (what a planner may assume without the recording's future)."""
+    b = np.arange(world.num_envs)
+    pos, vel, pres, occ = world._at(b, world.k)
+    n = horizon * world.config.physics_steps_per_decision + 1
+    t = np.arange(n)[None, :, None, None] * world.config.layout.physics_dt
+    positions = pos[:, None] + vel[:, None] * t
+    return SceneBank(positions, np.repeat(vel[:, None], n, 1), np.repeat(pres[:, None], n, 1),
+                     np.repeat(occ[:, None], n, 1), np.full(world.num_envs, horizon), [])
+
+
+def predict_constant_velocity(branch: LabelWorld, world: LabelWorld, src: np.ndarray, horizon: int) -> None:
+    """Make ``branch`` (just copied from ``world``'s environments ``src``) move its objects at constant velocity."""
+    branch.bank = constant_velocity_bank(world, horizon)
+    branch.scene_of[:] = src
+    branch.k[:] = 0
+    branch.decision[:] = 0
+
+
 @dataclass(frozen=True)
 class TeacherConfig:
     horizon: int = 6
@@ -78,17 +98,6 @@ class LookaheadTeacher:
         self.branch = LabelWorld(world.bank, world.kind, branch_cfg, num_envs=b * self.per_env, seed=0,
                                  nthread=world.nthread)
 
-    def _extrapolated_bank(self) -> SceneBank:
-        """One scene per source environment: every present object keeps its current velocity for the horizon."""
-        w, cfg = self.world, self.config
-        b = np.arange(w.num_envs)
-        pos, vel, pres, occ = w._at(b, w.k)
-        n = cfg.horizon * w.config.physics_steps_per_decision + 1
-        t = np.arange(n)[None, :, None, None] * w.config.layout.physics_dt
-        positions = pos[:, None] + vel[:, None] * t
-        return SceneBank(positions, np.repeat(vel[:, None], n, 1), np.repeat(pres[:, None], n, 1),
-                         np.repeat(occ[:, None], n, 1), np.full(w.num_envs, cfg.horizon), [])
-
     def plan(self) -> tuple[np.ndarray, np.ndarray]:
         """Corrections [B, M, 2] for the world's current decision, and the return gain of each [B, M]."""
         w, br, cfg = self.world, self.branch, self.config
@@ -96,10 +105,7 @@ class LookaheadTeacher:
         src = np.repeat(np.arange(b), self.per_env)
         br.copy_from(w, src)
         if cfg.prediction == "constant-velocity":
-            br.bank = self._extrapolated_bank()
-            br.scene_of[:] = src
-            br.k[:] = 0
-            br.decision[:] = 0
+            predict_constant_velocity(br, w, src, cfg.horizon)
         # Candidate corrections per label: the fixed set, plus "brake" (cancel the relative velocity).
         cand = np.broadcast_to(self.cand, (b, m, len(self.cand), 2))
         if cfg.brake:

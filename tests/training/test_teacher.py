@@ -14,7 +14,7 @@ from rllabel.evaluation.quick import run_quick
 from rllabel.envs.factory import make_world
 import rllabel.experiments.register  # noqa: F401  (the planners as methods, the distillation before PPO)
 from rllabel.training.experiment import ExperimentConfig
-from rllabel.experiments.lookahead import LookaheadPolicy, LookaheadTeacher, TeacherConfig
+from rllabel.experiments.lookahead import LookaheadPolicy, LookaheadTeacher, TeacherConfig, constant_velocity_bank
 from rllabel.models.policy import load_policy
 from rllabel.training.ppo import train
 from tests.training.test_train import _tiny, crowd
@@ -51,8 +51,7 @@ def test_constant_velocity_prediction_extrapolates_the_current_motion():
     world = make_world(ds.scenes[:1], "court", RESIDUAL)
     world.reset(scene_ids=[0])
     world.step(np.zeros((1, world.num_slots, 2)))
-    teacher = LookaheadTeacher(world, TeacherConfig(horizon=2, prediction="constant-velocity"))
-    bank = teacher._extrapolated_bank()
+    bank = constant_velocity_bank(world, horizon=2)
     pos, vel, _, _ = world._at(np.arange(1), world.k)
     dt = world.config.layout.physics_dt
     np.testing.assert_allclose(bank.positions[0, 7], pos[0] + 7 * dt * vel[0])
