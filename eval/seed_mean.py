@@ -7,6 +7,7 @@ seed's checkpoint was scored under there (``mix`` for ``--methods ...,mix=rl:run
 from the same folders (run them beside the seed, e.g. ``--methods force,authors,mix=rl:CKPT``); every folder that
 scores a rival must give it the same per-scene numbers. Prints (and writes with --out) one row per entry: each
 seed's OCC / INT / DIST, their mean, and the mean minus each rival with its paired 95 % t-interval over scenes.
+With one SEED it is that method's own paired comparison (any method scored beside the rivals, not only a seed).
 """
 
 from __future__ import annotations

@@ -354,7 +354,8 @@ def _eval_parser(sub) -> None:
     ev.add_argument("--dataset", default="nba", help="nba, stu, synthetic-court, synthetic-campus or a PATH")
     ev.add_argument("--split", default="test", choices=["test", "val", "train", "all"])
     ev.add_argument("--methods", default="no,force-published,force",
-                    help="comma-separated: no, force-published, force, lookahead[-wide][-oracle], lookahead-lean, rl=CKPT, NAME=rl:CKPT")
+                    help="comma-separated: no, force-published, force, lookahead[-wide][-oracle], lookahead-lean, "
+                         "rl=CKPT, NAME=rl:CKPT, lookahead-rl=CKPT (the planner over a learned policy)")
     ev.add_argument("--out", default=None, help="folder for metrics.json, per_scene.csv, table.md, rollouts/")
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--yaw", type=float, default=0.0, help="turn the viewer's head by YAW degrees (default: the authors' viewpoint)")

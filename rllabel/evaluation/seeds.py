@@ -106,8 +106,8 @@ def seed_mean_entry(seeds: list[Seed], entry: str, label: str = "mean") -> dict:
 
 def seed_mean(seeds: list[Seed], entries: list[str] | None = None) -> dict:
     """Every entry all seeds' folders share (or ``entries``): {entry: :func:`seed_mean_entry`}."""
-    if len(seeds) < 2:
-        raise RLLabelError("a seed mean needs at least two seeds")
+    if not seeds:  # one seed is that method's own paired comparison with the rivals
+        raise RLLabelError("no seeds given (FOLDER:METHOD ...)")
     shared = set.intersection(*(set(entries_of(s.folder)) for s in seeds))
     if not shared:
         raise RLLabelError("the seeds' folders share no entry (an eval folder pairs only with eval folders of the "

@@ -10,6 +10,8 @@ registries when :mod:`rllabel.experiments.register` is imported, as the ``rllabe
 * ``lookahead``: the look-ahead planner (the rollout algorithm over the tuned force baseline), registered as
   the methods ``lookahead``, ``lookahead-oracle``, ``lookahead-wide``, ``lookahead-wide-oracle`` and
   ``lookahead-lean`` of ``rllabel eval --methods``;
+* ``policy_lookahead``: the same planner over a trained policy, its critic at the horizon, registered as the
+  methods ``lookahead-rl=CKPT`` and ``lookahead-rl-nocritic=CKPT``;
 * ``distill``: DAgger distillation of that planner into the residual actor before PPO, registered as
   the pre-PPO step behind a recipe's ``[experiment] teacher_passes = N``.
 

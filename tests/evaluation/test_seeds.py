@@ -41,6 +41,10 @@ def test_mean_over_seeds_is_paired_scene_by_scene(tmp_path):
     assert "authors" not in result["paired"]
     text = format_seed_mean({"": result}, seeds)
     assert "not scored" in text and "mean below force on OCC and INT on 1 of 1 entries" in text
+    # One seed is that method's own paired comparison with the rivals.
+    one = seed_mean(seeds[:1])[""]
+    assert one["mean"]["OCC"] == pytest.approx(np.mean([v[0] for v in a.values()]))
+    assert one["paired"]["force"]["INT"]["ci95"] == pytest.approx(t_interval([a[s][1] - FORCE[s][1] for s in range(3)]))
 
 
 def test_folders_that_disagree_are_refused(tmp_path):
@@ -54,8 +58,8 @@ def test_folders_that_disagree_are_refused(tmp_path):
         seed_mean([Seed(s0, "mix"), Seed(s2, "mix")])
     with pytest.raises(RLLabelError, match="no method 'vp'"):
         seed_mean([Seed(s0, "vp"), Seed(s0, "mix")])
-    with pytest.raises(RLLabelError, match="at least two"):
-        seed_mean([Seed(s0, "mix")])
+    with pytest.raises(RLLabelError, match="no seeds given"):
+        seed_mean([])
     with pytest.raises(RLLabelError, match="FOLDER:METHOD"):
         Seed.parse("just-a-folder")
 
