@@ -89,7 +89,8 @@ def main() -> None:
                    "median_ms": 1000 * float(np.median(times)), "max_ms": 1000 * float(np.max(times))}
             rows.append(row)
             print(f"{name} scene {scene} {method}: {row['labels_mean']:.1f} labels ({row['label_slots']} slots), "
-                  f"{row['branches']} branches, median {row['median_ms']:.0f} ms, max {row['max_ms']:.0f} ms per 0.1 s decision", flush=True)
+                  f"{row['branches']} branches, median {row['median_ms']:.0f} ms, max {row['max_ms']:.0f} ms "
+                  f"per 0.1 s decision", flush=True)
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(json.dumps(rows, indent=1))

@@ -55,7 +55,9 @@ def register_method(name: str, factory, checkpoint: bool = False) -> None:
     if name in BUILTIN_METHODS or name in ("authors", "rl"):
         raise RLLabelError(f"method {name!r} is built in and cannot be replaced")
     EXTRA_METHODS[name] = factory
-    (CHECKPOINT_METHODS.add if checkpoint else CHECKPOINT_METHODS.discard)(name)
+    CHECKPOINT_METHODS.discard(name)
+    if checkpoint:
+        CHECKPOINT_METHODS.add(name)
 
 
 def takes_checkpoint(kind: str) -> bool:

@@ -334,9 +334,8 @@ def suite_methods(spec: str) -> list[str]:
 def not_applicable(method: tuple, dataset) -> str | None:
     """Why ``method`` cannot run on an entry's scenes (the authors' model or a policy of the other kind), or None."""
     from rllabel.envs import config_for
-    from rllabel.profiles import profile
-
     from rllabel.evaluation.harness import takes_checkpoint
+    from rllabel.profiles import profile
 
     _, kind, ckpt = method
     try:

@@ -56,6 +56,13 @@ def predict_constant_velocity(branch: LabelWorld, world: LabelWorld, src: np.nda
     branch.decision[:] = 0
 
 
+def brake_actions(world: LabelWorld) -> np.ndarray:
+    """[B, M, 2] the actions that cancel every label's velocity relative to its object (in the residual world: the
+    correction of the force proposal that does)."""
+    brake = -world.physics.velocities / world.config.move_unit
+    return brake - world.force_action if world.force is not None else brake
+
+
 @dataclass(frozen=True)
 class TeacherConfig:
     horizon: int = 6
@@ -109,8 +116,7 @@ class LookaheadTeacher:
         # Candidate corrections per label: the fixed set, plus "brake" (cancel the relative velocity).
         cand = np.broadcast_to(self.cand, (b, m, len(self.cand), 2))
         if cfg.brake:
-            brake = -w.physics.velocities / w.config.move_unit - w.force_action
-            cand = np.concatenate([cand, brake[:, :, None]], 2)  # [B, M, C, 2]
+            cand = np.concatenate([cand, brake_actions(w)[:, :, None]], 2)  # [B, M, C, 2]
         first = np.zeros((b, self.per_env, m, 2))
         for i in range(m):
             sl = slice(1 + i * (c - 1), 1 + (i + 1) * (c - 1))

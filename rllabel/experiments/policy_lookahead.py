@@ -14,7 +14,6 @@ instead of the reactive policy, only beside it: its cost per decision is the pla
 
 from __future__ import annotations
 
-import time
 from dataclasses import replace
 
 import numpy as np
@@ -23,7 +22,7 @@ import torch
 from rllabel.envs.config import DECISION_PERIOD
 from rllabel.envs.world import LabelWorld
 from rllabel.errors import RLLabelError
-from rllabel.experiments.lookahead import TeacherConfig, predict_constant_velocity
+from rllabel.experiments.lookahead import TeacherConfig, brake_actions, predict_constant_velocity
 
 
 class PolicyLookahead:
@@ -31,7 +30,7 @@ class PolicyLookahead:
 
     ``critic_weight`` scales the critic's value at the horizon (0: the branches' rewards alone). The return of
     a branch is discounted with the policy's training discount (``gamma`` of its checkpoint), the one its
-    critic estimates. ``decision_seconds`` keeps the wall time of every planned decision (for latency reports).
+    critic estimates.
     """
 
     output = "action"
@@ -65,7 +64,6 @@ class PolicyLookahead:
         self.cand = config.candidates()[1:]  # the ring; the actor's own action is the branch everyone shares
         self.world: LabelWorld | None = None
         self.branch: LabelWorld | None = None
-        self.decision_seconds: list[float] = []
 
     def bind(self, world: LabelWorld) -> None:
         self.world = world
@@ -112,9 +110,8 @@ class PolicyLookahead:
         b, m = w.num_envs, w.num_slots
         base = self.act(w.obs)  # [B, M, 2]
         cand = np.clip(base[:, :, None] + self.cand[None, None], -1.0, 1.0)  # [B, M, C, 2]
-        if cfg.brake:  # the action that cancels the label's velocity relative to its object
-            brake = -w.physics.velocities / w.config.move_unit - (w.force_action if w.force is not None else 0.0)
-            cand = np.concatenate([cand, brake[:, :, None]], 2)
+        if cfg.brake:
+            cand = np.concatenate([cand, brake_actions(w)[:, :, None]], 2)
         k = cand.shape[2]
         src = np.repeat(np.arange(b), self.per_env)
         br.copy_from(w, src)
@@ -151,10 +148,7 @@ class PolicyLookahead:
         return ret
 
     def __call__(self, obs, view) -> np.ndarray:
-        t0 = time.perf_counter()
-        actions = self.plan()[0]
-        self.decision_seconds.append(time.perf_counter() - t0)
-        return actions
+        return self.plan()[0]
 
 
 def _live_inputs(obs) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
