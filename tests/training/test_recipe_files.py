@@ -195,3 +195,25 @@ def test_selection_on_a_suites_validation_part_chooses_best_pt(tmp_path):
     assert [float(r["select/objective"]) for r in rows] == pytest.approx(mean)
     best = torch.load(tmp_path / "run" / "best.pt", weights_only=True)
     assert best["train"]["step"] == int(rows[mean.index(min(mean))]["step"])
+
+
+@pytest.mark.parametrize("name", ["nba-viewpoints-finetune", "stu-viewpoints-finetune"])
+def test_a_fine_tuning_recipe_starts_from_its_shipped_policy(tmp_path, name):
+    """The fine-tuning recipes name a shipped policy in ppo.init_from: a short run loads its actor and critic
+    (the same sizes, the same observation) and its first update moves the weights only a little from them."""
+    from rllabel.training.ppo import train
+    from tests.training.test_train import crowd
+
+    court = crowd()
+    data = court if name.startswith("nba") else replace(court, name="crowd-campus", kind="campus")
+    recipe = load_recipe(name, ["ppo.num_envs=2", "ppo.horizon=8", "ppo.buffer_size=0", "ppo.total_steps=64",
+                                'data.extra_train=""', "run.threads=1", "ppo.minibatch=32", 'ppo.select_suite=""'])
+    start = torch.load(ROOT / recipe.config.init_from, weights_only=True)
+    train(data, recipe.config, tmp_path, progress=False, tensorboard=False, recipe_text=recipe.text)
+    after = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
+    for part in ("actor", "critic"):
+        for key, before in start[part].items():
+            now = after[part][key]
+            assert now.shape == before.shape
+            if before.is_floating_point() and before.numel() > 1:
+                assert (now - before).norm() <= 0.1 * before.norm() + 1e-3, f"{part}.{key} is not the policy's"
