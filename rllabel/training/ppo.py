@@ -88,9 +88,22 @@ def policy_env(env_cfg, dataset=None) -> dict:
     return out
 
 
+def init_from_path(name: str) -> Path:
+    """Where ``ppo.init_from`` points: the path as given, or, for ``policies/FILE`` that is not there (an
+    installed rllabel run outside a checkout), the file of that name among the shipped policies."""
+    path = Path(name)
+    if not path.is_file() and path.parts[:1] == ("policies",) and len(path.parts) == 2:
+        from rllabel.resources import policies_dir
+
+        shipped = policies_dir() / path.name
+        if shipped.is_file():
+            return shipped
+    return path
+
+
 def init_from_checkpoint(actor, critic, cfg: TrainConfig, dims, log=print) -> None:
     """Load ``cfg.init_from``'s actor (and critic, where the file has one) into the fresh networks."""
-    state = load_checkpoint(cfg.init_from)
+    state = load_checkpoint(init_from_path(cfg.init_from))
     if list(state.get("dims", [])) != list(dims) or ModelConfig.from_dict(state.get("model", {})) != cfg.model:
         raise RLLabelError(f"ppo.init_from {cfg.init_from} has a different model or observation "
                            f"({state.get('dims')}, {state.get('model')}); give the same [model] widths")

@@ -27,9 +27,14 @@ def _learnt_with(cfg) -> dict:
     return d
 
 
-@pytest.mark.parametrize("name", ["nba", "stu"])
-def test_each_shipped_recipe_resolves_to_the_configuration_in_its_policy_file(name):
-    state = torch.load(ROOT / "policies" / f"{name}.pt", weights_only=True)
+SHIPPED_RECIPES = {"nba": "nba-viewpoints-finetune", "nba-base": "nba", "stu": "stu"}
+"""Each file in policies/ and the recipe that trained it (a ``*-base.pt`` is where a fine-tuning recipe starts)."""
+
+
+@pytest.mark.parametrize("policy", sorted(SHIPPED_RECIPES))
+def test_each_shipped_recipe_resolves_to_the_configuration_in_its_policy_file(policy):
+    name = SHIPPED_RECIPES[policy]
+    state = torch.load(ROOT / "policies" / f"{policy}.pt", weights_only=True)
     from rllabel.training.config import config_from_dict
 
     stored = config_from_dict(state["train"]["config"])
@@ -217,3 +222,17 @@ def test_a_fine_tuning_recipe_starts_from_its_shipped_policy(tmp_path, name):
             assert now.shape == before.shape
             if before.is_floating_point() and before.numel() > 1:
                 assert (now - before).norm() <= 0.1 * before.norm() + 1e-3, f"{part}.{key} is not the policy's"
+
+
+def test_init_from_finds_a_shipped_policy_outside_the_checkout(tmp_path, monkeypatch):
+    """``ppo.init_from = "policies/nba-base.pt"`` read from another folder (an installed rllabel) is the shipped
+    file; a path that exists is taken as given, and a missing one stays missing (load_checkpoint names it)."""
+    from rllabel.resources import policies_dir
+    from rllabel.training.ppo import init_from_path
+
+    monkeypatch.chdir(tmp_path)
+    assert init_from_path("policies/nba-base.pt") == policies_dir() / "nba-base.pt"
+    (tmp_path / "policies").mkdir()
+    (tmp_path / "policies" / "nba-base.pt").write_bytes(b"mine")
+    assert init_from_path("policies/nba-base.pt") == Path("policies/nba-base.pt")
+    assert init_from_path("policies/no-such.pt") == Path("policies/no-such.pt")
