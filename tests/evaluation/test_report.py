@@ -151,13 +151,16 @@ def test_a_checkpoints_training_curve_is_its_model_cards_csv_or_its_runs_progres
     assert _training_log(None) is None
 
     policies = Path(__file__).resolve().parents[2] / "policies"
-    for name, best in (("nba", 0.1249), ("stu", 0.2331)):  # the cards' best validation objectives
+    # The cards' chosen checkpoints: step and validation objective (nba.pt was chosen on the validation scenes
+    # and the unseen suite's validation part together, so its curve's lowest val/objective lies elsewhere).
+    for name, step, val in (("nba", 1_500_000, 0.1196), ("stu", 5_931_240, 0.2331)):
         log = _training_log(policies / f"{name}.pt")
         assert log == policies / f"{name}-progress.csv", name
         curve = _read_run(log, notes := [])
         assert curve is not None and not notes, notes
         assert curve["name"] == f"{name}-progress"
-        assert round(float(np.nanmin(curve["val"]["objective"])), 4) == best, name
+        at = list(curve["step"]).index(step)
+        assert round(float(curve["val"]["objective"][at]), 4) == val, name
 
 
 def test_synthetic_banner_is_bold_html_not_escaped_markup(built):

@@ -119,12 +119,11 @@ def test_viewer_in_headless_chromium(server):
         page.get_by_role("button", name="Play").click()
         time.sleep(3)
         page.get_by_role("button", name="Pause").click()
-        frame, t0 = _frame(page), time.time()
-        while time.time() - t0 < 15:  # on a loaded machine the last updates may still be on their way
+        frame, t0, still = _frame(page), time.time(), 0
+        while time.time() - t0 < 20 and still < 2:  # on a loaded machine the last updates may still be on their way
             time.sleep(1)
             now = _frame(page)
-            if now == frame:
-                break
+            still = still + 1 if now == frame else 0  # settled: the same frame over two seconds running
             frame = now
         assert frame > 20, f"playing for 3 s reached frame {frame} only"
         time.sleep(1.5)
