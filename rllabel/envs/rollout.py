@@ -151,12 +151,14 @@ class TeacherStudent:
 
 class FirstThenStill:
     """Given actions for the first decision, then zero actions (no velocity change; in the residual variant:
-    the force baseline's proposal): the branch a counterfactual or a planner scores one candidate with."""
+    the force baseline's proposal): the branch a counterfactual or a planner scores one candidate with.
+    ``then(obs)``, when given, acts after the first decision instead (e.g. a learned policy's actor)."""
 
     output, square_half = "action", None
 
-    def __init__(self, first_actions: np.ndarray):
+    def __init__(self, first_actions: np.ndarray, then=None):
         self.first = np.asarray(first_actions)
+        self.then = then
         self.calls = 0
 
     def reset(self, num_envs: int, num_slots: int) -> None:
@@ -164,4 +166,6 @@ class FirstThenStill:
 
     def __call__(self, obs, view):
         self.calls += 1
-        return self.first if self.calls == 1 else np.zeros_like(self.first)
+        if self.calls == 1:
+            return self.first
+        return np.zeros_like(self.first) if self.then is None else self.then(obs)

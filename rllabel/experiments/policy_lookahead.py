@@ -20,7 +20,7 @@ import numpy as np
 import torch
 
 from rllabel.envs.config import DECISION_PERIOD
-from rllabel.envs.rollout import rollout
+from rllabel.envs.rollout import FirstThenStill, rollout
 from rllabel.envs.world import LabelWorld
 from rllabel.errors import RLLabelError
 from rllabel.experiments.lookahead import TeacherConfig, brake_actions, predict_constant_velocity
@@ -134,38 +134,21 @@ class PolicyLookahead:
         br, horizon = self.branch, self.config.horizon
         ret = np.zeros(br.num_envs)
         alive = np.ones(br.num_envs, bool)
-        disc = [1.0]
 
         def add(world, step) -> None:
-            ret[:] += disc[0] * step.result.reward.sum(1) * step.live
-            disc[0] *= self.gamma
+            ret[:] += self.gamma ** step.index * step.result.reward.sum(1) * step.live
             # A constant-velocity branch ends at its horizon by construction; only a recording's end is an end.
             at_horizon = self.config.prediction == "constant-velocity" and step.index == horizon - 1
             alive[:] = step.live if at_horizon else step.live & ~step.done
 
-        rollout(br, _FirstThenActor(first, self.act), [add], max_steps=horizon)
+        steps = rollout(br, FirstThenStill(first, then=self.act), [add], max_steps=horizon)
         if self.critic is not None and alive.any():
-            ret += self.critic_weight * disc[0] * (self.values(br.obs) * br.obs.agent_mask).sum(1) * alive
+            value = (self.values(br.obs) * br.obs.agent_mask).sum(1)
+            ret += self.critic_weight * self.gamma ** steps * value * alive
         return ret
 
     def __call__(self, obs, view) -> np.ndarray:
         return self.plan()[0]
-
-
-class _FirstThenActor:
-    """Given actions for a branch's first decision, then the actor's own: the branch one candidate is scored on."""
-
-    output, square_half = "action", None
-
-    def __init__(self, first_actions: np.ndarray, act):
-        self.first, self.act, self.calls = first_actions, act, 0
-
-    def reset(self, num_envs: int, num_slots: int) -> None:
-        self.calls = 0
-
-    def __call__(self, obs, view) -> np.ndarray:
-        self.calls += 1
-        return self.first if self.calls == 1 else self.act(obs)
 
 
 def _live_inputs(obs) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
