@@ -243,6 +243,7 @@ def _phase(table, index: int) -> Phase:
 
 def default_recipe(dataset_key: str) -> str:
     """The recipe ``rllabel train --dataset NAME`` uses without ``--recipe``: the shipped policy's training from
-    scratch (``nba``, ``stu``). The shipped NBA file is that run trained on by ``nba-viewpoints-finetune``, which
-    starts from ``policies/nba-base.pt`` and so needs a policy of the same sizes, not a data set alone."""
+    scratch (``nba``, ``stu``). The shipped files are those runs trained on by ``nba-viewpoints-finetune`` and
+    ``stu-mixed-finetune``, which start from ``policies/nba-base.pt`` and ``policies/stu-base.pt`` and so need a
+    policy of the same sizes, not a data set alone."""
     return "stu" if dataset_key == "stu" else "nba"

@@ -151,9 +151,9 @@ def test_a_checkpoints_training_curve_is_its_model_cards_csv_or_its_runs_progres
     assert _training_log(None) is None
 
     policies = Path(__file__).resolve().parents[2] / "policies"
-    # The cards' chosen checkpoints: step and validation objective (nba.pt was chosen on the validation scenes
-    # and the unseen suite's validation part together, so its curve's lowest val/objective lies elsewhere).
-    for name, step, val in (("nba", 1_500_000, 0.1196), ("stu", 5_931_240, 0.2331)):
+    # The cards' chosen checkpoints: step and validation objective (both files were chosen on the validation
+    # scenes and the unseen suite's validation part together, so a curve's lowest val/objective lies elsewhere).
+    for name, step, val in (("nba", 1_500_000, 0.1196), ("stu", 1_356_153, 0.2375)):
         log = _training_log(policies / f"{name}.pt")
         assert log == policies / f"{name}-progress.csv", name
         curve = _read_run(log, notes := [])

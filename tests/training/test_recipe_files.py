@@ -27,7 +27,7 @@ def _learnt_with(cfg) -> dict:
     return d
 
 
-SHIPPED_RECIPES = {"nba": "nba-viewpoints-finetune", "nba-base": "nba", "stu": "stu"}
+SHIPPED_RECIPES = {"nba": "nba-viewpoints-finetune", "nba-base": "nba", "stu": "stu-mixed-finetune", "stu-base": "stu"}
 """Each file in policies/ and the recipe that trained it (a ``*-base.pt`` is where a fine-tuning recipe starts)."""
 
 
@@ -202,7 +202,7 @@ def test_selection_on_a_suites_validation_part_chooses_best_pt(tmp_path):
     assert best["train"]["step"] == int(rows[mean.index(min(mean))]["step"])
 
 
-@pytest.mark.parametrize("name", ["nba-viewpoints-finetune", "stu-viewpoints-finetune"])
+@pytest.mark.parametrize("name", ["nba-viewpoints-finetune", "stu-viewpoints-finetune", "stu-mixed-finetune"])
 def test_a_fine_tuning_recipe_starts_from_its_shipped_policy(tmp_path, name):
     """The fine-tuning recipes name a shipped policy in ppo.init_from: a short run loads its actor and critic
     (the same sizes, the same observation) and its first update moves the weights only a little from them."""
@@ -212,7 +212,8 @@ def test_a_fine_tuning_recipe_starts_from_its_shipped_policy(tmp_path, name):
     court = crowd()
     data = court if name.startswith("nba") else replace(court, name="crowd-campus", kind="campus")
     recipe = load_recipe(name, ["ppo.num_envs=2", "ppo.horizon=8", "ppo.buffer_size=0", "ppo.total_steps=64",
-                                'data.extra_train=""', "run.threads=1", "ppo.minibatch=32", 'ppo.select_suite=""'])
+                                'data.extra_train=""', "run.threads=1", "ppo.minibatch=32", 'ppo.select_suite=""']
+                         + (["data.procedural_scenes=2"] if "mixed" in name else []))
     start = torch.load(ROOT / recipe.config.init_from, weights_only=True)
     train(data, recipe.config, tmp_path, progress=False, tensorboard=False, recipe_text=recipe.text)
     after = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
