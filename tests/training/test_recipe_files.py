@@ -202,7 +202,8 @@ def test_selection_on_a_suites_validation_part_chooses_best_pt(tmp_path):
     assert best["train"]["step"] == int(rows[mean.index(min(mean))]["step"])
 
 
-@pytest.mark.parametrize("name", ["nba-viewpoints-finetune", "stu-viewpoints-finetune", "stu-mixed-finetune"])
+@pytest.mark.parametrize("name", ["nba-viewpoints-finetune", "nba-wideturn-finetune", "stu-viewpoints-finetune",
+                                  "stu-mixed-finetune", "stu-mixed256-finetune"])
 def test_a_fine_tuning_recipe_starts_from_its_shipped_policy(tmp_path, name):
     """The fine-tuning recipes name a shipped policy in ppo.init_from: a short run loads its actor and critic
     (the same sizes, the same observation) and its first update moves the weights only a little from them."""
