@@ -125,7 +125,7 @@ def cmd_eval(args) -> None:
         check_out_dir(args.out)
     ds = _load(args.dataset)
     result = evaluate(ds, args.split, methods, args.out, seed=args.seed, log=lambda s: print(s, file=sys.stderr),
-                      yaw=args.yaw)
+                      yaw=args.yaw, frame=args.frame)
     from rllabel.evaluation.harness import format_table
 
     print(format_table(result))
@@ -150,7 +150,7 @@ def cmd_eval_suite(args) -> None:
     entries = [e.strip() for e in args.entries.split(",") if e.strip()] if args.entries else None
     summary = run_suite(args.suite, args.out, SUITE_METHODS if args.methods == "no,force-published,force" else
                         args.methods, args.part, entries, seed=args.seed,
-                        log=lambda s: print(s, file=sys.stderr))
+                        log=lambda s: print(s, file=sys.stderr), frame=args.frame)
     print(format_suite(summary))
     print(f"wrote {args.out}/suite.json, suite.md and one folder per entry", file=sys.stderr)
 
@@ -359,6 +359,10 @@ def _eval_parser(sub) -> None:
     ev.add_argument("--out", default=None, help="folder for metrics.json, per_scene.csv, table.md, rollouts/")
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--yaw", type=float, default=0.0, help="turn the viewer's head by YAW degrees (default: the authors' viewpoint)")
+    ev.add_argument("--frame", default=None, choices=["view", "aim"],
+                    help="the camera rllabel's learned policies observe through: 'view' (the viewer's head, the "
+                         "authors') or 'aim' (level from the eye towards the scene, so a head turn changes nothing "
+                         "they see); default: each policy's own. Baselines and the authors' policy read the screen")
     ev.add_argument("--suite", default=None, metavar="NAME",
                     help="run a committed suite instead of one data set: 'unseen' (scenes no training or selection "
                          "has seen; rllabel/evaluation/suites/unseen.toml) or a suite .toml file; --methods "

@@ -135,6 +135,25 @@ def test_a_reused_eval_folder_keeps_no_stale_rollouts(tmp_path, capsys):
     assert (out / "notes.txt").read_text() == "mine"  # only rllabel's own files are replaced
 
 
+def test_eval_frame_reaches_the_task_of_every_method(tmp_path):
+    """``--frame aim`` is the frame the evaluated task records (what the learned policies then observe through;
+    the invariance itself is tested in tests/envs/test_observation_frame.py)."""
+    import json
+
+    import torch
+
+    from rllabel.models.policy import ModelConfig, make_actor, policy_state
+
+    cfg = ModelConfig(embed=8, hidden=16)
+    torch.manual_seed(0)
+    torch.save(policy_state(make_actor(54, 13, 2, cfg), (54, 13, 2), cfg, "synthetic-court"), tmp_path / "p.pt")
+    out = tmp_path / "ev"
+    assert main(["eval", "--dataset", "synthetic-court", "--split", "val", "--methods", f"rl={tmp_path / 'p.pt'}",
+                 "--frame", "aim", "--yaw", "30", "--out", str(out)]) == 0
+    task = json.loads((out / "metrics.json").read_text())["meta"]["config"]
+    assert task["observation"]["frame"] == "aim" and task["yaw_range"] == [30.0, 30.0]
+
+
 HEAVY = ("torch", "torchrl", "tensordict", "mujoco", "viser")
 PROBE = """
 import sys
@@ -148,7 +167,7 @@ print(sorted(m for m in {heavy!r} if m in sys.modules))
 
 
 @pytest.mark.parametrize("argv", [["--help"], ["train", "--help"], ["eval", "--help"], ["view", "--port", "99999"],
-                                  ["train", "--device", "tpu"], ["eval", "--split", "nope"],
+                                  ["train", "--device", "tpu"], ["eval", "--split", "nope"], ["eval", "--frame", "head"],
                                   ["train", "--set", "ppo.lr=fast", "--recipe", "nba"],
                                   ["view", "--host", "no.such.host.invalid"]])
 def test_help_and_argument_errors_come_before_the_heavy_imports(argv):

@@ -7,10 +7,12 @@ reward and observation setting is a field here so that ablations change a value,
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, replace
 
 from rllabel._util import from_plain, plain
 from rllabel.errors import RLLabelError
+from rllabel.geometry.camera import AIM_POINT
 from rllabel.geometry.occlusion import DEFAULT_GRID
 from rllabel.profiles import NBA, profile
 from rllabel.scene.layout import Layout
@@ -50,6 +52,9 @@ class RewardConfig:
     ``offset_path_penalty`` charges every metre of relative motion alike."""
 
 
+OBSERVATION_FRAMES = ("view", "aim")
+
+
 @dataclass(frozen=True)
 class ObservationConfig:
     """Ray-space observation (screen u, v and camera depth)."""
@@ -66,6 +71,23 @@ class ObservationConfig:
     """rllabel's option (not the authors'; off = faithful): each neighbour also carries the signed share of the
     label's panel its screen rectangle overlaps (``observations._overlap``), so that a label sees directly
     which labels cover it and which objects it covers."""
+    frame: str = "view"
+    """Whose rotation the ray space is measured in. 'view' (the authors'): the viewer's head, so turning the
+    head moves every feature. 'aim' (rllabel's option): a level camera at the viewer's eye that looks at
+    ``aim_point`` whichever way the head is turned. What hides what and which leader lines cross depend only on
+    where the eye is (the metrics are the same under any head turn), so in the aim frame a policy places the
+    labels the same way however the viewer turns the head, and as it learned to at the authors' viewpoint. At
+    the authors' camera, and anywhere along its line of sight, both frames are the same camera."""
+    aim_point: tuple[float, float, float] = AIM_POINT
+    """World point (m) the 'aim' frame looks at; the default is the ground point the authors' camera looks at.
+    An AR app sets it to the middle of the scene it labels."""
+
+    def __post_init__(self):
+        if self.frame not in OBSERVATION_FRAMES:
+            raise RLLabelError(f"observation.frame must be one of {', '.join(OBSERVATION_FRAMES)}, got {self.frame!r}")
+        point = tuple(self.aim_point) if isinstance(self.aim_point, (tuple, list)) else ()
+        if len(point) != 3 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in point):
+            raise RLLabelError(f"observation.aim_point must be three finite numbers (metres), got {self.aim_point!r}")
 
 
 @dataclass(frozen=True)
@@ -124,6 +146,11 @@ class LabelEnvConfig:
     def from_dict(cls, d: dict) -> "LabelEnvConfig":
         """The configuration :meth:`to_dict` wrote; settings added since keep their defaults."""
         return from_plain(cls, d, "environment configuration")
+
+
+def with_observation_frame(cfg: LabelEnvConfig, frame: str) -> LabelEnvConfig:
+    """``cfg`` with its policies observing through ``frame`` ('view' or 'aim': ``ObservationConfig.frame``)."""
+    return replace(cfg, observation=replace(cfg.observation, frame=frame))
 
 
 DATASET_DEFAULTS = {

@@ -158,6 +158,8 @@ class LabelWorld:
 
         def observe(env_ids, pos, vel, pres, offsets, rel):
             cam = self.camera.take(env_ids)
+            if oc.frame == "aim":  # the policy's camera: the eye's, level towards the aim point (ObservationConfig.frame)
+                cam = cam.aimed_at(oc.aim_point)
             label_pos = np.concatenate([pos + offsets, np.full(pos.shape[:-1] + (1,), lay.label_height)], -1)
             proj = project_state(cam, SceneState(label_pos, pos, pres), lay)
             vel3 = np.concatenate([vel, np.zeros(vel.shape[:-1] + (1,))], -1)

@@ -26,6 +26,7 @@ import numpy as np
 
 from rllabel._util import plain
 from rllabel.envs import config_for, split_indices
+from rllabel.envs.config import with_observation_frame
 from rllabel.envs.factory import make_world
 from rllabel.errors import RLLabelError
 from rllabel.evaluation.rollout import Recording, record
@@ -183,18 +184,23 @@ def versions() -> dict:
 
 
 def evaluate(dataset, split: str, methods: list[tuple[str, str, str | None]], out_dir: str | None = None,
-             seed: int = 0, log=print, yaw: float = 0.0, config_overrides: dict | None = None) -> dict:
+             seed: int = 0, log=print, yaw: float = 0.0, config_overrides: dict | None = None,
+             frame: str | None = None) -> dict:
     """Run every method on the split's scenes; returns the metrics.json content (and writes files).
 
     ``yaw`` turns the viewer's head by that many degrees (the authors' viewpoint is 0): how a placement
     survives a viewpoint it was not tuned or trained for. ``config_overrides`` sets other environment
     fields of every method's task the same way (e.g. ``pitch_range``, ``view_distance``: the unseen suite).
+    ``frame`` ('view' or 'aim', ``ObservationConfig.frame``) is the camera rllabel's learned policies observe
+    through (None: each policy's own); the baselines and the authors' policy read the viewer's screen either way.
     """
     ids = split_indices(dataset, split)
     if not ids:
         raise RLLabelError(f"split {split!r} of {dataset.name} has no scenes")
     overrides = {**(config_overrides or {}), **({"yaw_range": (float(yaw), float(yaw))} if yaw else {})}
     cfg = config_for(dataset, **overrides)
+    if frame is not None:
+        cfg = with_observation_frame(cfg, frame)
     out = Path(out_dir) if out_dir else None
     if out and out.exists() and not out.is_dir():
         raise RLLabelError(f"--out {out} is a file, not a folder")

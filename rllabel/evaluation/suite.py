@@ -376,7 +376,7 @@ def paired(per: dict, method: str, rival: str, keys=("OCC", "INT")) -> dict:
     return out
 
 
-def run_entry(entry: Entry, items: list[str], out: Path, seed: int = 0, log=print) -> dict:
+def run_entry(entry: Entry, items: list[str], out: Path, seed: int = 0, log=print, frame: str | None = None) -> dict:
     """Build one entry's scenes, score every applicable method on them, and summarise it for suite.json."""
     from rllabel.evaluation.harness import evaluate, parse_methods
     from rllabel.profiles import profile
@@ -396,7 +396,7 @@ def run_entry(entry: Entry, items: list[str], out: Path, seed: int = 0, log=prin
     if not runnable:
         return record
     result = evaluate(ds, built.split, runnable, str(out / entry.name), seed=seed, log=log,
-                      config_overrides=built.overrides)
+                      config_overrides=built.overrides, frame=frame)
     for name, v in result["methods"].items():
         record["methods"][name] = {k: v[k] for k in ("OCC", "INT", "DIST_m", "OCC_ci95", "INT_ci95", "DIST_m_ci95")}
         if "checkpoint" in v:
@@ -409,8 +409,10 @@ def run_entry(entry: Entry, items: list[str], out: Path, seed: int = 0, log=prin
 
 
 def run_suite(spec: str, out_dir: str, methods: str = "no,force,authors,rl", part: str = "test",
-              entries: list[str] | None = None, seed: int = 0, log=print) -> dict:
-    """Run a suite's entries of ``part``; write ``<out>/<entry>/``, ``suite.json`` and ``suite.md`` (after each entry)."""
+              entries: list[str] | None = None, seed: int = 0, log=print, frame: str | None = None) -> dict:
+    """Run a suite's entries of ``part``; write ``<out>/<entry>/``, ``suite.json`` and ``suite.md`` (after each entry).
+
+    ``frame``: the camera rllabel's learned policies observe through (``harness.evaluate``)."""
     from rllabel.evaluation.harness import git_revision
 
     suite = load_suite(spec)
@@ -424,12 +426,12 @@ def run_suite(spec: str, out_dir: str, methods: str = "no,force,authors,rl", par
     out.mkdir(parents=True, exist_ok=True)
     summary = {"suite": suite.name, "file": str(suite.path), "part": part, "methods": items, "interval": suite.interval,
                "entries": [], "pending": [e.name for e in chosen],
-               "meta": {"git": git_revision(), "seed": seed,
+               "meta": {"git": git_revision(), "seed": seed, "frame": frame or "each policy's own",
                         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}}
     _write(out, summary)
     for entry in chosen:
         log(f"== {entry.name} ({entry.part}{', win' if entry.win else ''})")
-        summary["entries"].append(run_entry(entry, items, out, seed=seed, log=log))
+        summary["entries"].append(run_entry(entry, items, out, seed=seed, log=log, frame=frame))
         summary["pending"].remove(entry.name)
         _write(out, summary)
     return summary

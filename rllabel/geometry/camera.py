@@ -15,6 +15,8 @@ import numpy as np
 SCREEN_W, SCREEN_H = 1920, 1080
 DEFAULT_POS = (0.0, -12.0, 11.0)
 DEFAULT_FOVY = 60.0
+AIM_POINT = (0.0, -1.0, 0.0)
+"""The ground point the authors' camera looks at: from :data:`DEFAULT_POS`, 45 degrees down along +y."""
 
 
 def head_rotation(yaw_deg, pitch_deg) -> np.ndarray:
@@ -27,6 +29,16 @@ def head_rotation(yaw_deg, pitch_deg) -> np.ndarray:
     right = np.stack([np.cos(yaw), -np.sin(yaw), np.zeros_like(yaw)], -1)
     up = np.cross(right, fwd)
     return np.stack([right, up, -fwd], axis=-1)
+
+
+def aim_rotation(eye, target) -> np.ndarray:
+    """World-from-camera rotations [..., 3, 3] of cameras at ``eye`` [..., 3] looking at ``target`` [3], level
+    (no roll), as :func:`head_rotation` builds them: from the authors' camera position to :data:`AIM_POINT`
+    this is exactly their camera's rotation (yaw 0, pitch 45)."""
+    d = np.asarray(target, float) - np.asarray(eye, float)
+    yaw = np.rad2deg(np.arctan2(d[..., 0], d[..., 1]))
+    pitch = np.rad2deg(np.arctan2(-d[..., 2], np.hypot(d[..., 0], d[..., 1])))
+    return head_rotation(yaw, pitch)
 
 
 def viewer_position(distance: float = 0.0) -> np.ndarray:
@@ -87,6 +99,11 @@ class Camera:
     def uv_to_pixels(self, uv: np.ndarray) -> np.ndarray:
         """Normalised screen coordinates to pixel (column, row) with row 0 at the top."""
         return np.stack([uv[..., 0] * self.width, (1.0 - uv[..., 1]) * self.height], -1)
+
+    def aimed_at(self, target) -> "Camera":
+        """The same eyes and intrinsics, each looking at the world point ``target`` [3] (:func:`aim_rotation`):
+        a frame that turns when the viewer walks and stays put when the viewer only turns the head."""
+        return Camera(self.pos, aim_rotation(self.pos, target), self.fovy, self.width, self.height)
 
     def take(self, idx) -> "Camera":
         """The cameras of a subset (or repetition) of environments."""

@@ -252,9 +252,22 @@ def load_policy(path, env_config=None, name: str = "rl", dataset: str | None = N
         if tuple(dims) != expect:
             raise RLLabelError(f"checkpoint {path} expects observations {dims}, this configuration gives {expect}")
     policy = LearnedPolicy(actor, name, residual, float(state.get("residual_dead_band", 0.0)), model_cfg.action_clip)
-    if overlap and env_config is not None:  # the observation it was trained on, in whatever task it is scored
-        policy.env_overrides["observation"] = replace(env_config.observation, overlap=True)
+    if env_config is not None:  # the observation it was trained on, in whatever task it is scored
+        obs = replace(env_config.observation, overlap=True) if overlap else env_config.observation
+        trained_frame = trained_observation(state)
+        if trained_frame is not None and trained_frame.frame == "aim":  # it only knows the aim frame's features
+            obs = replace(obs, frame="aim", aim_point=trained_frame.aim_point)
+        if obs != env_config.observation:
+            policy.env_overrides["observation"] = obs
     return policy
+
+
+def trained_observation(state: dict):
+    """The ``ObservationConfig`` a checkpoint's policy was trained with (None for the oldest checkpoints)."""
+    from rllabel.envs.config import LabelEnvConfig
+
+    env = state.get("env")
+    return LabelEnvConfig.from_dict(env).observation if isinstance(env, dict) else None
 
 
 def trained_with_overlap(state: dict) -> bool:

@@ -27,7 +27,7 @@ Everything is in the environment's frame (MuJoCo: right-handed, z up, metres; se
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Hashable, Sequence
 
 import numpy as np
@@ -37,6 +37,7 @@ from rllabel.envs.observations import SELF_DIM, build_observation, screen_extent
 from rllabel.geometry.camera import DEFAULT_FOVY, DEFAULT_POS, SCREEN_H, SCREEN_W, Camera, head_rotation
 from rllabel.geometry.occlusion import Projected
 from rllabel.runtime.dynamics import impulse_force, substep
+from rllabel.errors import RLLabelError
 from rllabel.runtime.errors import PlacerInputError
 
 TIME_EPS = 1e-9
@@ -95,11 +96,15 @@ class LabelPlacer:
         invalid: what a non-finite object position or velocity does: 'raise' (default) raises
             :class:`PlacerInputError`; 'drop' ignores that object for the frame (as if it were not tracked:
             its id is reported in :attr:`Placement.dropped`).
+        frame, aim_point: the camera the policy observes through (``ObservationConfig.frame``; by default the
+            config's). 'view' is the viewer's head; 'aim' is a level camera at the viewer's eye looking at
+            ``aim_point`` (world metres, z up: e.g. the middle of the court), so the labels do not rearrange
+            when the user only turns the head. ``aim_point`` alone keeps the frame and moves the point.
     """
 
     def __init__(self, policy: "str | PolicyFn", *, config: LabelEnvConfig | None = None, fovy: float = DEFAULT_FOVY,
                  width: int = SCREEN_W, height: int = SCREEN_H, threads: int = 1, max_frame_dt: float = 0.25,
-                 invalid: str = "raise"):
+                 invalid: str = "raise", frame: str | None = None, aim_point=None):
         if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
             raise PlacerInputError(f"threads must be a whole number >= 1, got {threads!r}")
         if isinstance(policy, (str,)) or hasattr(policy, "__fspath__"):
@@ -114,10 +119,23 @@ class LabelPlacer:
             raise PlacerInputError(f"max_frame_dt must be a positive number of seconds, got {max_frame_dt!r}")
         self.policy = policy
         self.config = config or getattr(policy, "config", None) or env_config("nba")
+        if frame is not None or aim_point is not None:
+            oc = self.config.observation
+            point = oc.aim_point
+            if aim_point is not None:
+                if np.shape(aim_point) not in ((2,), (3,)):
+                    raise PlacerInputError(f"aim_point must be a world point (x, y[, z]) in metres, got shape {np.shape(aim_point)}")
+                point = _as_points(np.atleast_2d(aim_point), 1, "aim_point")[0]
+            try:
+                oc = replace(oc, frame=oc.frame if frame is None else frame, aim_point=tuple(float(v) for v in point))
+            except RLLabelError as err:
+                raise PlacerInputError(str(err)) from None
+            self.config = replace(self.config, observation=oc)
         self.max_frame_dt = float(max_frame_dt)
         self.invalid = invalid
         self._intrinsics = _check_intrinsics((fovy, width, height))
         self._camera = Camera(np.array([DEFAULT_POS]), head_rotation(0.0, 45.0)[None].copy(), *self._intrinsics)
+        self._check_aim(self._camera.pos[0])
         self.reset()
 
     # --- state ---------------------------------------------------------------------------------------
@@ -177,6 +195,7 @@ class LabelPlacer:
             self._intrinsics = _check_intrinsics(intrinsics)
         if camera is not None or intrinsics is not None:
             pos_c, rot_c = (self._camera.pos[0], self._camera.rot[0]) if camera is None else _check_camera(camera)
+            self._check_aim(pos_c)
             self._camera = Camera(pos_c[None], rot_c[None], *self._intrinsics)
 
         if self._started:
@@ -252,13 +271,26 @@ class LabelPlacer:
         diff = (pos - np.where(seen[:, None], last, 0.0)) / np.where(moved, gap, 1.0)[:, None]
         return np.where(moved[:, None], diff, np.where(seen[:, None], self._last_vel[rows], 0.0))
 
-    def _project(self, pos: np.ndarray, off: np.ndarray) -> tuple[np.ndarray, Projected]:
-        """Label centres [1, N, 3] and the camera-space quantities of labels and objects (as project_state)."""
+    def _check_aim(self, camera_pos: np.ndarray) -> None:
+        """An aim frame needs a direction to look: its point must not be where the camera stands."""
+        oc = self.config.observation
+        if oc.frame == "aim" and np.linalg.norm(np.asarray(oc.aim_point) - camera_pos) < 1e-6:
+            raise PlacerInputError(f"the aim point {oc.aim_point} is where the camera is: it gives the aim frame "
+                                   "no direction to look (LabelPlacer(aim_point=...) is a point in the scene)")
+
+    def _policy_camera(self) -> Camera:
+        """The camera the policy observes through: the viewer's, or level towards the aim point."""
+        oc = self.config.observation
+        return self._camera.aimed_at(oc.aim_point) if oc.frame == "aim" else self._camera
+
+    def _project(self, pos: np.ndarray, off: np.ndarray, camera: Camera | None = None) -> tuple[np.ndarray, Projected]:
+        """Label centres [1, N, 3] and the camera-space quantities of labels and objects (as project_state)
+        seen by ``camera`` (the viewer's by default)."""
         lay = self.config.layout
         label3 = np.concatenate([pos[:, :2] + off, pos[:, 2:] + lay.label_height], -1)[None]
         obj3 = np.concatenate([pos[:, :2], pos[:, 2:] + lay.collider_center_z], -1)[None]
         n = pos.shape[0]
-        both = self._camera.to_camera(np.concatenate([label3, obj3], 1))
+        both = (camera or self._camera).to_camera(np.concatenate([label3, obj3], 1))
         depth = np.maximum(-both[..., 2], 1e-6)
         tan = both[..., :2] / depth[..., None]
         return label3, Projected(both[:, :n], depth[:, :n], tan[:, :n], both[:, n:], depth[:, n:], tan[:, n:])
@@ -271,11 +303,12 @@ class LabelPlacer:
         n = rows.size
         if n == 0:
             return force
-        _, proj = self._project(pos, self._q1[rows])
+        cam = self._policy_camera()
+        _, proj = self._project(pos, self._q1[rows], cam)
         v_rel = self._v1[rows]
         lvel = vel + np.concatenate([v_rel, np.zeros((n, 1))], -1)
         self_feat, neigh, mask = build_observation(
-            self._camera, proj, lvel[None], vel[None], np.ones((1, n), bool), oc.num_neighbours, oc.depth_scale,
+            cam, proj, lvel[None], vel[None], np.ones((1, n), bool), oc.num_neighbours, oc.depth_scale,
             oc.velocity_scale, lay.panel_facing, screen_extents(lay) if oc.overlap else None)
         hist = self._hist[rows]
         hist[:, 1:] = hist[:, :-1]

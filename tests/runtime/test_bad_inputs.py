@@ -239,3 +239,24 @@ def test_any_non_real_dtype_for_either_argument_is_refused():
             placer.update(IDS, pos, vel)
 
     check()
+
+
+def test_bad_observation_frames():
+    with pytest.raises(PlacerInputError, match="observation.frame must be one of"):
+        LabelPlacer(still, config=CFG, frame="head")
+    with pytest.raises(PlacerInputError, match="aim_point must be a world point"):
+        LabelPlacer(still, config=CFG, frame="aim", aim_point=[[0.0, 0.0, 0.0]])
+    with pytest.raises(PlacerInputError, match="three finite numbers"):
+        LabelPlacer(still, config=CFG, frame="aim", aim_point=[0.0, np.inf, 0.0])
+    with pytest.raises(PlacerInputError, match="numeric"):
+        LabelPlacer(still, config=CFG, frame="aim", aim_point=["a", "b", "c"])
+    # An aim point where the camera stands gives no direction: refused before the frame changes anything.
+    with pytest.raises(PlacerInputError, match="where the camera is"):
+        LabelPlacer(still, config=CFG, frame="aim", aim_point=(0.0, -12.0, 11.0))  # the authors' camera position
+    placer = LabelPlacer(still, config=CFG, frame="aim", aim_point=(0.0, 0.0, 2.0))
+    with pytest.raises(PlacerInputError, match="where the camera is"):
+        placer.update(IDS, POS, VEL, camera=(np.array([0.0, 0.0, 2.0]), np.eye(3)), dt=0.1)
+    assert placer.num_labels == 0 and len(placer.update(IDS, POS, VEL, dt=0.1)) == 3  # still usable
+    ok = LabelPlacer(still, config=CFG, frame="aim", aim_point=(0.0, 5.0))  # a ground point (z = 0)
+    assert ok.config.observation.aim_point == (0.0, 5.0, 0.0)
+    assert len(ok.update(IDS, POS, VEL, dt=0.1)) == 3

@@ -94,3 +94,40 @@ def test_overlap_feature_travels_to_the_runtime(tmp_path):
     placer = LabelPlacer(tmp_path / "overlap.onnx")
     assert placer.config.observation.overlap
     assert replay(placer, world, rec) <= TOL_M
+
+
+def test_aim_frame_travels_to_the_runtime_and_ignores_head_turns(tmp_path):
+    """A policy trained in the aim frame: its export carries the frame, the placer matches the environment
+    with the head turned (within 1 mm), and it draws the same labels whichever way the camera turns."""
+    from dataclasses import replace
+
+    import torch
+
+    from rllabel.data import load_dataset
+    from rllabel.envs import config_for
+    from rllabel.envs.config import with_observation_frame
+    from rllabel.envs.factory import make_world
+    from rllabel.evaluation.rollout import record
+    from rllabel.export import export_onnx
+    from rllabel.models.policy import load_policy, policy_state
+
+    from runtime_helpers import DIMS, TINY, tiny_actor
+
+    ds = load_dataset("nba")
+    cfg = with_observation_frame(config_for(ds), "aim")
+    ckpt = tmp_path / "aim.pt"
+    torch.save(policy_state(tiny_actor(), DIMS, TINY, "nba", {"env": cfg.to_dict()}), ckpt)
+    scene = ds.scenes[0]
+    short = replace(scene, positions=scene.positions[:125], present=scene.present[:125])
+    recs = []
+    for turn in (dict(), dict(yaw_range=(30.0, 30.0), pitch_range=(38.0, 38.0))):
+        world = make_world([short], ds.kind, replace(cfg, **turn))
+        recs.append(record(world, load_policy(ckpt, config_for(ds))))
+    assert np.array_equal(recs[0].offsets, recs[1].offsets)  # the environment: one layout for both head poses
+    export_onnx(ckpt, tmp_path / "aim.onnx")
+    placer = LabelPlacer(tmp_path / "aim.onnx")
+    assert placer.config.observation.frame == "aim"
+    assert replay(placer, world, recs[1]) <= TOL_M  # the turned head's camera is what the app passes
+    # A view-frame placer of the same network follows the head instead.
+    view = LabelPlacer(tmp_path / "aim.onnx", frame="view")
+    assert replay(view, world, recs[1]) > 10 * TOL_M
