@@ -187,7 +187,7 @@ def export_onnx(checkpoint, out, dataset: str | None = None, tol: float = PARITY
     import onnx
 
     from rllabel.models.policy import actor_from_state, load_checkpoint
-    from rllabel.envs.observations import SELF_DIM, neighbour_dim
+    from rllabel.envs.observations import SELF_DIM, observed_neighbour_dim
 
     state = load_checkpoint(checkpoint)
     if state.get("residual_force"):
@@ -196,7 +196,7 @@ def export_onnx(checkpoint, out, dataset: str | None = None, tol: float = PARITY
     actor, dims, model_cfg = actor_from_state(state, checkpoint)
     env_cfg = env_config_for_checkpoint(state, dataset)
     fs = env_cfg.observation.frame_stack
-    expect = (fs * SELF_DIM, neighbour_dim(env_cfg.observation.overlap), 2)
+    expect = (fs * SELF_DIM, observed_neighbour_dim(env_cfg.observation), 2)
     if tuple(dims) != expect:
         raise RLLabelError(f"checkpoint {checkpoint} expects observations {tuple(dims)}, but the runtime builds "
                            f"{expect} (frame stack {fs})")

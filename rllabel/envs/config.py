@@ -71,6 +71,10 @@ class ObservationConfig:
     """rllabel's option (not the authors'; off = faithful): each neighbour also carries the signed share of the
     label's panel its screen rectangle overlaps (``observations._overlap``), so that a label sees directly
     which labels cover it and which objects it covers."""
+    crossing: bool = False
+    """rllabel's option (not the authors'; off = faithful): each neighbour also carries 1 when it is a label
+    whose leader line crosses the label's own on screen (``observations._crossing``), so that a label sees
+    directly which crossings it is in, the INT metric the learned policies lose to the force baseline on."""
     frame: str = "view"
     """Whose rotation the ray space is measured in. 'view' (the authors'): the viewer's head, so turning the
     head moves every feature. 'aim' (rllabel's option): a level camera at the viewer's eye that looks at

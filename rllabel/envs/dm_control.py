@@ -37,7 +37,7 @@ from dm_control.suite import base
 from dm_env import specs
 
 from rllabel.envs import config_for, split_indices
-from rllabel.envs.observations import neighbour_dim
+from rllabel.envs.observations import observed_neighbour_dim
 from rllabel.envs.scene_bank import make_bank
 from rllabel.envs.world import LabelWorld
 from rllabel.errors import RLLabelError
@@ -109,7 +109,7 @@ class LabelPlacementTask(base.Task):
 
     def observation_spec(self, physics: LabelPlacementPhysics) -> collections.OrderedDict:
         m, cfg = self.max_labels, physics.world.config.observation
-        k, d = cfg.num_neighbours, neighbour_dim(cfg.overlap)
+        k, d = cfg.num_neighbours, observed_neighbour_dim(cfg)
         return collections.OrderedDict(
             own=specs.Array((m, physics.world.own_dim), np.float32, name="own"),
             neighbours=specs.Array((m, k, d), np.float32, name="neighbours"),

@@ -24,7 +24,7 @@ from torchrl.envs import EnvBase
 
 from rllabel.data.trajectories import Trajectories
 from rllabel.envs.config import LabelEnvConfig
-from rllabel.envs.observations import neighbour_dim
+from rllabel.envs.observations import observed_neighbour_dim
 from rllabel.envs.scene_bank import make_bank
 from rllabel.envs.world import LabelWorld, Observation, StepResult
 
@@ -54,7 +54,7 @@ class LabelPlacementEnv(EnvBase):
         agent_shape = (b, m)
         obs_specs = {
             "own": Unbounded(shape=(b, m, self.world.own_dim)),
-            "neighbours": Unbounded(shape=(b, m, k, neighbour_dim(config.observation.overlap))),
+            "neighbours": Unbounded(shape=(b, m, k, observed_neighbour_dim(config.observation))),
             "neighbour_mask": Binary(shape=(b, m, k), dtype=torch.bool),
         }
         self.observation_spec = Composite(

@@ -11,7 +11,9 @@ expressed in the camera frame. Per label:
   their leader line's object end relative to the label (zeros for objects);
 * with ``ObservationConfig.overlap`` (rllabel's option, not the authors'), a 14th neighbour value: the share
   of the label's panel that the neighbour's screen rectangle overlaps, positive when the neighbour is nearer
-  the camera (it covers the label) and negative when it is farther (the label covers it).
+  the camera (it covers the label) and negative when it is farther (the label covers it);
+* with ``ObservationConfig.crossing`` (rllabel's option), one more: 1 when the neighbour is a label whose
+  leader line crosses this label's on screen (the INT metric's test), else 0.
 
 The self vector of the last ``frame_stack`` decisions is stacked by the caller.
 
@@ -29,6 +31,7 @@ from functools import lru_cache
 import numpy as np
 
 from rllabel.geometry.camera import Camera
+from rllabel.geometry.crossings import crossing_matrix
 from rllabel.geometry.occlusion import Projected, panel_frames
 
 SELF_DIM = 18
@@ -43,9 +46,28 @@ KD_TREE_MIN_LABELS = 64
 (the quadratic cost dominated a placer frame from a few hundred objects on)."""
 
 
-def neighbour_dim(overlap: bool = False) -> int:
-    """Values per neighbour: the authors' 13, and one more with the overlap feature."""
-    return NEIGHBOUR_DIM + (1 if overlap else 0)
+def neighbour_dim(overlap: bool = False, crossing: bool = False) -> int:
+    """Values per neighbour: the authors' 13, and one more for each of the overlap and crossing features."""
+    return NEIGHBOUR_DIM + (1 if overlap else 0) + (1 if crossing else 0)
+
+
+def observed_neighbour_dim(observation) -> int:
+    """Values per neighbour of an ``ObservationConfig``."""
+    return neighbour_dim(observation.overlap, getattr(observation, "crossing", False))
+
+
+def _crossing(proj: Projected, present, order, mask) -> np.ndarray:
+    """[B, N, K] 1.0 where neighbour k is a label whose leader line crosses the label's own, else 0.
+
+    Why: leader crossings are the metric the learned policies lose to the force baseline on (docs/unseen.md).
+    Whether two leader lines cross is a product of four orientation signs of the endpoints the neighbour
+    features already hold, which the encoder otherwise has to learn; this is the reward's and INT's own test.
+    """
+    b, n = present.shape
+    cm = crossing_matrix(proj.label_tan, proj.object_tan, present)  # [B, N, N]
+    cand = np.concatenate([cm, np.zeros_like(cm)], -1)  # candidates: labels, then objects (never crossed)
+    rows = np.arange(b * n).reshape(b, n, 1) * (2 * n)
+    return (np.take(cand.reshape(-1), (rows + order).ravel()).reshape(order.shape) & mask).astype(np.float32)
 
 
 def screen_extents(layout) -> tuple[tuple[float, float], tuple[float, float, float]]:
@@ -160,7 +182,7 @@ def ray_points(cam: Camera, cam_xyz: np.ndarray, depth: np.ndarray, depth_scale:
 
 def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, object_vel: np.ndarray,
                       present: np.ndarray, num_neighbours: int, depth_scale: float, velocity_scale: float,
-                      panel_facing: str = "camera", overlap_extents=None):
+                      panel_facing: str = "camera", overlap_extents=None, crossing: bool = False):
     """Self features [B, N, 18] and neighbour features [B, N, K, 13] (float32), and neighbour mask [B, N, K].
 
     Args:
@@ -168,6 +190,7 @@ def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, objec
         present: [B, N] bool; absent agents get zero features and no neighbours, and are never neighbours.
         overlap_extents: :func:`screen_extents` of the layout to append the overlap value (14 per
             neighbour); None for the authors' 13.
+        crossing: append the crossing value (after the overlap value where both are on).
     """
     b, n = present.shape
     rot = cam.rot
@@ -215,6 +238,8 @@ def build_observation(cam: Camera, proj: Projected, label_vel: np.ndarray, objec
     neigh[~mask] = 0.0  # empty slots (assignment: cheaper than multiplying by the mask)
     if overlap_extents is not None:
         neigh = np.concatenate([neigh, _overlap(cam, proj, order, mask, overlap_extents, panel_facing)[..., None]], -1)
+    if crossing:
+        neigh = np.concatenate([neigh, _crossing(proj, present, order, mask)[..., None]], -1)
     if kk < k:  # fewer candidates than slots: pad
         neigh = np.concatenate([neigh, np.zeros((b, n, k - kk, neigh.shape[-1]), np.float32)], 2)
         mask = np.concatenate([mask, np.zeros((b, n, k - kk), bool)], 2)

@@ -23,7 +23,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from rllabel.envs import config_for, split_indices
-from rllabel.envs.observations import neighbour_dim
+from rllabel.envs.observations import observed_neighbour_dim
 from rllabel.errors import RLLabelError
 
 
@@ -77,7 +77,7 @@ class LabelPlacementParallelEnv(ParallelEnv):
         k = self.config.observation.num_neighbours
         self._obs_space = spaces.Dict({
             "own": spaces.Box(-np.inf, np.inf, (self.world.own_dim,), np.float32),
-            "neighbours": spaces.Box(-np.inf, np.inf, (k, neighbour_dim(self.config.observation.overlap)), np.float32),
+            "neighbours": spaces.Box(-np.inf, np.inf, (k, observed_neighbour_dim(self.config.observation)), np.float32),
             "neighbour_mask": spaces.Box(0.0, 1.0, (k,), np.float32),
         })
         self._act_space = spaces.Box(-1.0, 1.0, (2,), np.float32)

@@ -165,7 +165,7 @@ class LabelWorld:
             vel3 = np.concatenate([vel, np.zeros(vel.shape[:-1] + (1,))], -1)
             lvel3 = vel3 + np.concatenate([rel, np.zeros(rel.shape[:-1] + (1,))], -1)
             return build_observation(cam, proj, lvel3, vel3, pres, oc.num_neighbours, oc.depth_scale,
-                                     oc.velocity_scale, lay.panel_facing, extents)
+                                     oc.velocity_scale, lay.panel_facing, extents, oc.crossing)
 
         self_feat, neigh, nmask = self._parallel(observe, pos, vel, pres, offsets, rel)
         if advance:

@@ -245,18 +245,19 @@ def load_policy(path, env_config=None, name: str = "rl", dataset: str | None = N
     actor, dims, model_cfg = actor_from_state(state, path)
     residual = state.get("residual_force") or None
     overlap = trained_with_overlap(state)
+    trained_obs = trained_observation(state)
+    crossing = bool(trained_obs is not None and trained_obs.crossing)
     if env_config is not None:
         from rllabel.envs.observations import SELF_DIM, neighbour_dim
 
-        expect = (env_config.observation.frame_stack * SELF_DIM + (2 if residual else 0), neighbour_dim(overlap), 2)
+        expect = (env_config.observation.frame_stack * SELF_DIM + (2 if residual else 0), neighbour_dim(overlap, crossing), 2)
         if tuple(dims) != expect:
             raise RLLabelError(f"checkpoint {path} expects observations {dims}, this configuration gives {expect}")
     policy = LearnedPolicy(actor, name, residual, float(state.get("residual_dead_band", 0.0)), model_cfg.action_clip)
     if env_config is not None:  # the observation it was trained on, in whatever task it is scored
-        obs = replace(env_config.observation, overlap=True) if overlap else env_config.observation
-        trained_frame = trained_observation(state)
-        if trained_frame is not None and trained_frame.frame == "aim":  # it only knows the aim frame's features
-            obs = replace(obs, frame="aim", aim_point=trained_frame.aim_point)
+        obs = replace(env_config.observation, overlap=overlap, crossing=crossing)
+        if trained_obs is not None and trained_obs.frame == "aim":  # it only knows the aim frame's features
+            obs = replace(obs, frame="aim", aim_point=trained_obs.aim_point)
         if obs != env_config.observation:
             policy.env_overrides["observation"] = obs
     return policy

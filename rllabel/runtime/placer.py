@@ -309,7 +309,7 @@ class LabelPlacer:
         lvel = vel + np.concatenate([v_rel, np.zeros((n, 1))], -1)
         self_feat, neigh, mask = build_observation(
             cam, proj, lvel[None], vel[None], np.ones((1, n), bool), oc.num_neighbours, oc.depth_scale,
-            oc.velocity_scale, lay.panel_facing, screen_extents(lay) if oc.overlap else None)
+            oc.velocity_scale, lay.panel_facing, screen_extents(lay) if oc.overlap else None, oc.crossing)
         hist = self._hist[rows]
         hist[:, 1:] = hist[:, :-1]
         hist[:, 0] = self_feat[0]

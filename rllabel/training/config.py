@@ -118,6 +118,11 @@ class TrainConfig:
     """rllabel's observation option (off = the authors' observation): every neighbour also carries the signed
     share of the label's panel it overlaps on screen (``ObservationConfig.overlap``); the policy keeps it in
     evaluation, export and the runtime."""
+    crossing_feature: bool = False
+    """rllabel's observation option (off = the authors' observation): every neighbour also carries 1 when it
+    is a label whose leader line crosses the label's own on screen (``ObservationConfig.crossing``). A run
+    that turns it on over an ``init_from`` policy trained without it starts from that policy exactly: the
+    new input's weights start at zero (``ppo.widen_neighbour_inputs``)."""
     augment: tuple[str, ...] = ()
     """rllabel's training-scene augmentation (() = the paper's 16 train scenes): 'mirror' and/or 'reverse'
     add the mirror images and the time-reversed copies of the train scenes (``rllabel.data.augment``)."""

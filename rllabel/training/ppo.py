@@ -104,13 +104,46 @@ def init_from_path(name: str) -> Path:
 def init_from_checkpoint(actor, critic, cfg: TrainConfig, dims, log=print) -> None:
     """Load ``cfg.init_from``'s actor (and critic, where the file has one) into the fresh networks."""
     state = load_checkpoint(init_from_path(cfg.init_from))
-    if list(state.get("dims", [])) != list(dims) or ModelConfig.from_dict(state.get("model", {})) != cfg.model:
+    old = list(state.get("dims", []))
+    added = dims[1] - old[1] if len(old) == 3 and old[0] == dims[0] and old[2] == dims[2] else 0
+    if (old != list(dims) and not (0 < added <= 2 and new_features_appended(state, cfg))) or \
+            ModelConfig.from_dict(state.get("model", {})) != cfg.model:
         raise RLLabelError(f"ppo.init_from {cfg.init_from} has a different model or observation "
                            f"({state.get('dims')}, {state.get('model')}); give the same [model] widths")
-    actor.load_state_dict(state["actor"])
-    if isinstance(state.get("critic"), dict):
-        critic.load_state_dict(state["critic"])
-    log(f"PPO starts from the policy in {cfg.init_from}" + ("" if "critic" in state else " (fresh critic)"))
+    nets = [("actor", actor)] + ([("critic", critic)] if isinstance(state.get("critic"), dict) else [])
+    for key, net in nets:
+        weights = state[key]
+        if added:
+            weights = widen_neighbour_inputs(weights, old[1], added)
+        net.load_state_dict(weights)
+    log(f"PPO starts from the policy in {cfg.init_from}" + ("" if "critic" in state else " (fresh critic)")
+        + (f", its neighbour input widened by {added} feature(s) with zero weights" if added else ""))
+
+
+def new_features_appended(state: dict, cfg: TrainConfig) -> bool:
+    """Whether this run's observation is the checkpoint's with the crossing value switched on (appended last
+    to every neighbour), so that the checkpoint's policy can start it unchanged."""
+    from rllabel.models.policy import trained_observation
+
+    before = trained_observation(state)
+    return (before is not None and cfg.crossing_feature and not before.crossing
+            and before.overlap == cfg.overlap_feature)
+
+
+def widen_neighbour_inputs(weights: dict, old_dim: int, added: int) -> dict:
+    """An actor's or critic's state dict with ``added`` neighbour features appended: zero weights in the
+    neighbour embedding's first layer (so the policy acts exactly as before until PPO finds a use for them),
+    and shift 0 / scale 1 in the input standardisation."""
+    out = dict(weights)
+    for name, value in weights.items():
+        if name.endswith("encoder.neighbour_embed.0.weight"):
+            zeros = value.new_zeros(value.shape[0], added)
+            out[name] = torch.cat([value[:, :old_dim], zeros, value[:, old_dim:]], 1)  # [neighbour, self] columns
+        elif name.endswith("encoder.neighbour_shift"):
+            out[name] = torch.cat([value, value.new_zeros(added)])
+        elif name.endswith("encoder.neighbour_scale"):
+            out[name] = torch.cat([value, value.new_ones(added)])
+    return out
 
 
 # --- resuming ----------------------------------------------------------------------------------------------
