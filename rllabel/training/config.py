@@ -123,6 +123,10 @@ class TrainConfig:
     is a label whose leader line crosses the label's own on screen (``ObservationConfig.crossing``). A run
     that turns it on over an ``init_from`` policy trained without it starts from that policy exactly: the
     new input's weights start at zero (``ppo.widen_neighbour_inputs``)."""
+    observation_frame: str = "view"
+    """Whose rotation the policy's observation is measured in (``ObservationConfig.frame``): 'view' (the
+    authors', the viewer's head) or 'aim' (level from the eye towards the scene: head turns change nothing the
+    policy sees, so training under them teaches it nothing new). The policy keeps it in evaluation and export."""
     augment: tuple[str, ...] = ()
     """rllabel's training-scene augmentation (() = the paper's 16 train scenes): 'mirror' and/or 'reverse'
     add the mirror images and the time-reversed copies of the train scenes (``rllabel.data.augment``)."""

@@ -26,7 +26,7 @@ from rllabel.training.config import Phase, TrainConfig, train_config
 
 SECTIONS = {
     "task": {"yaw_range": "yaw_range", "pitch_range": "pitch_range", "initial_offset": "initial_offset",
-             "overlap": "overlap_feature", "crossing": "crossing_feature"},
+             "overlap": "overlap_feature", "crossing": "crossing_feature", "frame": "observation_frame"},
     "data": {"extra_train": "extra_train", "augment": "augment", "procedural_scenes": "procedural_scenes",
              "procedural_seed": "procedural_seed"},
     "ppo": {k: k for k in ("total_steps", "schedule_steps", "num_envs", "horizon", "buffer_size", "epochs",

@@ -54,9 +54,9 @@ def scoring_config(dataset, cfg: TrainConfig):
     residual = profile(dataset).key if cfg.experiment.residual else None
     env_cfg = config_for(dataset, residual_force=residual,
                          residual_dead_band=cfg.experiment.residual_dead_band if residual else 0.0)
-    if cfg.overlap_feature or cfg.crossing_feature:
+    if cfg.overlap_feature or cfg.crossing_feature or cfg.observation_frame != "view":
         env_cfg = replace(env_cfg, observation=replace(env_cfg.observation, overlap=cfg.overlap_feature,
-                                                       crossing=cfg.crossing_feature))
+                                                       crossing=cfg.crossing_feature, frame=cfg.observation_frame))
     return env_cfg
 
 

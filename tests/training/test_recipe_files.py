@@ -108,6 +108,17 @@ def test_set_values_override_the_file():
     assert (cfg.seed, cfg.model.embed, cfg.reward, cfg.extra_train) == (3, 32, {"crossing_penalty": 0.3}, "")
 
 
+def test_observation_keys_reach_the_task_the_policy_is_scored_in():
+    from rllabel.data import load_dataset
+    from rllabel.training.task import scoring_config
+
+    cfg = load_recipe("nba", ['task.frame="aim"', "task.crossing=true"]).config
+    obs = scoring_config(load_dataset("synthetic-court"), cfg).observation
+    assert (obs.frame, obs.crossing, obs.overlap) == ("aim", True, True)
+    with pytest.raises(RLLabelError, match="observation.frame must be one of view, aim"):
+        scoring_config(load_dataset("synthetic-court"), load_recipe("nba", ['task.frame="head"']).config)
+
+
 def test_experiment_keys_set_the_research_variants_block():
     from rllabel.training.experiment import ExperimentConfig
 
