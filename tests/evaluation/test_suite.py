@@ -228,9 +228,11 @@ def test_a_suite_run_writes_each_entry_suite_json_and_the_table(tmp_path, capsys
 
     out = tmp_path / "suite"
     code = main(["eval", "--suite", "unseen", "--entries", "synthetic-4,stu-fold-uni_examples", "--methods", "no",
-                 "--out", str(out)])
+                 "--frame", "aim", "--out", str(out)])
     assert code == 0, capsys.readouterr().err
     summary = json.loads((out / "suite.json").read_text())
+    assert summary["meta"]["frame"] == "aim"  # and every entry's task records it
+    assert json.loads((out / "synthetic-4" / "metrics.json").read_text())["meta"]["config"]["observation"]["frame"] == "aim"
     assert [e["name"] for e in summary["entries"]] == ["synthetic-4", "stu-fold-uni_examples"] and not summary["pending"]
     synth, fold = summary["entries"]
     assert synth["methods"]["no"]["INT"] == 0.0 and synth["methods"]["no"]["DIST_m"] == 0.0  # labels never move
