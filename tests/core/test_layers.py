@@ -18,7 +18,7 @@ HEAVY = ("torch", "torchrl", "tensordict", "mujoco", "dm_control")
 TORCH_FREE = {
     "rllabel", "rllabel.errors", "rllabel._util", "rllabel.profiles",
     "rllabel.envs", "rllabel.envs.config", "rllabel.envs.observations",
-    "rllabel.geometry", "rllabel.geometry.camera", "rllabel.geometry.occlusion",
+    "rllabel.geometry", "rllabel.geometry.camera", "rllabel.geometry.crossings", "rllabel.geometry.occlusion",
     "rllabel.scene", "rllabel.scene.layout", "rllabel.scene.dynamics",
 }
 """rllabel modules outside ``rllabel.runtime`` that the runtime may import: numpy (and scipy) only."""

@@ -27,7 +27,7 @@ def _learnt_with(cfg) -> dict:
     return d
 
 
-SHIPPED_RECIPES = {"nba": "nba-crossing-finetune", "nba-base": "nba", "stu": "stu-mixed-finetune", "stu-base": "stu"}
+SHIPPED_RECIPES = {"nba": "nba-viewpoints-finetune", "nba-base": "nba", "stu": "stu-mixed-finetune", "stu-base": "stu"}
 """Each file in policies/ and the recipe that trained it (a ``*-base.pt`` is where a fine-tuning recipe starts)."""
 
 
