@@ -31,11 +31,11 @@ def head_rotation(yaw_deg, pitch_deg) -> np.ndarray:
     return np.stack([right, up, -fwd], axis=-1)
 
 
-def aim_rotation(eye, target) -> np.ndarray:
-    """World-from-camera rotations [..., 3, 3] of cameras at ``eye`` [..., 3] looking at ``target`` [3], level
+def aim_rotation(eye, point) -> np.ndarray:
+    """World-from-camera rotations [..., 3, 3] of cameras at ``eye`` [..., 3] looking at ``point`` [3], level
     (no roll), as :func:`head_rotation` builds them: from the authors' camera position to :data:`AIM_POINT`
     this is exactly their camera's rotation (yaw 0, pitch 45)."""
-    d = np.asarray(target, float) - np.asarray(eye, float)
+    d = np.asarray(point, float) - np.asarray(eye, float)
     yaw = np.rad2deg(np.arctan2(d[..., 0], d[..., 1]))
     pitch = np.rad2deg(np.arctan2(-d[..., 2], np.hypot(d[..., 0], d[..., 1])))
     return head_rotation(yaw, pitch)
@@ -100,10 +100,10 @@ class Camera:
         """Normalised screen coordinates to pixel (column, row) with row 0 at the top."""
         return np.stack([uv[..., 0] * self.width, (1.0 - uv[..., 1]) * self.height], -1)
 
-    def aimed_at(self, target) -> "Camera":
-        """The same eyes and intrinsics, each looking at the world point ``target`` [3] (:func:`aim_rotation`):
+    def aimed_at(self, point) -> "Camera":
+        """The same eyes and intrinsics, each looking at the world point ``point`` [3] (:func:`aim_rotation`):
         a frame that turns when the viewer walks and stays put when the viewer only turns the head."""
-        return Camera(self.pos, aim_rotation(self.pos, target), self.fovy, self.width, self.height)
+        return Camera(self.pos, aim_rotation(self.pos, point), self.fovy, self.width, self.height)
 
     def take(self, idx) -> "Camera":
         """The cameras of a subset (or repetition) of environments."""

@@ -47,7 +47,7 @@ def test_the_aim_rotation_of_the_authors_camera_is_their_rotation():
     # Any head turn about the same eye gives the same aim frame.
     turned = Camera.default(3, yaw_deg=np.array([-30.0, 0.0, 30.0]), pitch_deg=np.array([35.0, 45.0, 55.0]))
     assert np.array_equal(turned.aimed_at(AIM_POINT).rot, np.broadcast_to(Camera.default(1).rot, (3, 3, 3)))
-    # Looking at a point to the right turns the frame right (camera -z points at the target).
+    # Looking at a point to the right turns the frame right (camera -z points at the aim point).
     rot = aim_rotation(np.array([0.0, 0.0, 2.0]), (5.0, 5.0, 2.0))
     assert np.allclose(-rot[:, 2], np.array([1.0, 1.0, 0.0]) / np.sqrt(2))
 
