@@ -56,6 +56,12 @@ def observed_neighbour_dim(observation) -> int:
     return neighbour_dim(observation.overlap, getattr(observation, "crossing", False))
 
 
+CROSSING_MARGIN = 1e-9
+"""Tangent-space distance (about a nanometre per metre of depth) each end of a leader line must keep from
+another line for the crossing feature to count a crossing: far below any real placement, far above the
+rounding residue of lines that share an end, whose sign the environment and the runtime would decide apart."""
+
+
 def _crossing(proj: Projected, present, order, mask) -> np.ndarray:
     """[B, N, K] 1.0 where neighbour k is a label whose leader line crosses the label's own, else 0.
 
@@ -64,7 +70,7 @@ def _crossing(proj: Projected, present, order, mask) -> np.ndarray:
     features already hold, which the encoder otherwise has to learn; this is the reward's and INT's own test.
     """
     b, n = present.shape
-    cm = crossing_matrix(proj.label_tan, proj.object_tan, present)  # [B, N, N]
+    cm = crossing_matrix(proj.label_tan, proj.object_tan, present, CROSSING_MARGIN)  # [B, N, N]
     cand = np.concatenate([cm, np.zeros_like(cm)], -1)  # candidates: labels, then objects (never crossed)
     rows = np.arange(b * n).reshape(b, n, 1) * (2 * n)
     return (np.take(cand.reshape(-1), (rows + order).ravel()).reshape(order.shape) & mask).astype(np.float32)

@@ -9,6 +9,7 @@ import torch
 
 from rllabel.envs.config import env_config
 from rllabel.envs.factory import make_world
+from rllabel.envs.observations import CROSSING_MARGIN
 from rllabel.geometry.crossings import crossing_matrix
 from rllabel.geometry.occlusion import SceneState, project_state
 from tests.conftest import line_scene
@@ -37,7 +38,7 @@ def test_the_crossing_value_is_the_metric_test_for_label_neighbours():
         view = world.view()
         lab = np.concatenate([view.object_pos + view.offsets, np.full(view.present.shape + (1,), world.config.layout.label_height)], -1)
         proj = project_state(world.camera, SceneState(lab, view.object_pos, view.present), world.config.layout)
-        counts = crossing_matrix(proj.label_tan, proj.object_tan, view.present).sum(-1)
+        counts = crossing_matrix(proj.label_tan, proj.object_tan, view.present, CROSSING_MARGIN).sum(-1)
         assert np.array_equal(flag.sum(-1)[view.present], counts[view.present])
         seen += int(counts.sum())
     assert seen > 0  # crossings happened, so the check compared something
@@ -83,3 +84,21 @@ def test_a_fine_tune_that_adds_the_feature_starts_from_the_policy_exactly(tmp_pa
 
     with pytest.raises(RLLabelError, match="different model or observation"):
         init_from_checkpoint(actor, critic, replace(cfg, crossing_feature=False), (54, 14, 2), log=logs.append)
+
+
+def test_leader_lines_that_share_an_end_never_cross_in_the_feature():
+    """Two objects at one position (the NBA data has them): their leader lines meet at the object end, and the
+    metric's test (margin 0) is decided by the sign of a rounding residue, so a feature built on it would differ
+    between the environment and the runtime. With the feature's margin the value is 0 however the rounding goes;
+    lines that really cross still do."""
+    rng = np.random.default_rng(3)
+    lab = rng.uniform(-0.5, 0.5, (200, 2, 2))
+    obj = np.repeat(rng.uniform(-0.5, 0.5, (200, 1, 2)), 2, axis=1)  # both objects at one point
+    jitter = lab + rng.normal(0.0, 1e-15, lab.shape)  # what another implementation's rounding does
+    pres = np.ones((200, 2), bool)
+    for labels in (lab, jitter):
+        assert not crossing_matrix(labels, obj, pres, CROSSING_MARGIN).any()
+    # A real crossing: an X of two lines far from touching.
+    x_lab, x_obj = np.array([[[0.0, 0.0], [1.0, 0.0]]]), np.array([[[1.0, 1.0], [0.0, 1.0]]])
+    assert crossing_matrix(x_lab, x_obj, np.ones((1, 2), bool), CROSSING_MARGIN)[0, 0, 1]
+    assert crossing_matrix(x_lab, x_obj, np.ones((1, 2), bool))[0, 0, 1]  # the metric's test agrees there

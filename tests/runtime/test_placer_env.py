@@ -131,3 +131,41 @@ def test_aim_frame_travels_to_the_runtime_and_ignores_head_turns(tmp_path):
     # A view-frame placer of the same network follows the head instead.
     view = LabelPlacer(tmp_path / "aim.onnx", frame="view")
     assert replay(view, world, recs[1]) > 10 * TOL_M
+
+
+def test_crossing_feature_travels_to_the_runtime(tmp_path):
+    """A policy that reads the crossing value: its export carries the setting and the placer rebuilds the values
+    the environment computes, so the trajectories match within 1 mm over 5 s of NBA scene 0. (Lines that share
+    an end, which the runtime and the environment would round apart, are tested in test_crossing_feature.py.)"""
+    from dataclasses import replace
+
+    import torch
+
+    from rllabel.data import load_dataset
+    from rllabel.envs import config_for
+    from rllabel.envs.factory import make_world
+    from rllabel.evaluation.rollout import record
+    from rllabel.export import export_onnx
+    from rllabel.models.policy import load_policy, make_actor, policy_state
+
+    from runtime_helpers import TINY
+
+    ds = load_dataset("nba")
+    cfg = config_for(ds)
+    cfg = replace(cfg, observation=replace(cfg.observation, crossing=True))
+    torch.manual_seed(1)
+    actor = make_actor(54, 14, 2, TINY)
+    actor.module[0].module.loc.weight.data.mul_(100.0)
+    actor.module[0].module.encoder.neighbour_embed[0].weight.data[:, 13].mul_(50.0)  # the crossing value matters
+    ckpt = tmp_path / "crossing.pt"
+    torch.save(policy_state(actor, (54, 14, 2), TINY, "nba", {"env": cfg.to_dict()}), ckpt)
+    policy = load_policy(ckpt, config_for(ds))
+    assert policy.env_overrides["observation"].crossing
+    scene = ds.scenes[0]
+    short = replace(scene, positions=scene.positions[:125], present=scene.present[:125])
+    world = make_world([short], ds.kind, cfg)
+    rec = record(world, policy)
+    export_onnx(ckpt, tmp_path / "crossing.onnx")
+    placer = LabelPlacer(tmp_path / "crossing.onnx")
+    assert placer.config.observation.crossing
+    assert replay(placer, world, rec) <= TOL_M
