@@ -106,7 +106,7 @@ def init_from_checkpoint(actor, critic, cfg: TrainConfig, dims, log=print) -> No
     state = load_checkpoint(init_from_path(cfg.init_from))
     old = list(state.get("dims", []))
     added = dims[1] - old[1] if len(old) == 3 and old[0] == dims[0] and old[2] == dims[2] else 0
-    if (old != list(dims) and not (0 < added <= 2 and new_features_appended(state, cfg))) or \
+    if (old != list(dims) and not (added == 1 and new_features_appended(state, cfg))) or \
             ModelConfig.from_dict(state.get("model", {})) != cfg.model:
         raise RLLabelError(f"ppo.init_from {cfg.init_from} has a different model or observation "
                            f"({state.get('dims')}, {state.get('model')}); give the same [model] widths")
