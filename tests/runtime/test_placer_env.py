@@ -60,9 +60,9 @@ def test_campus_scene_with_objects_entering_and_leaving(tiny_ckpt, tmp_path):
     assert dev <= TOL_M
 
 
-def test_overlap_feature_travels_to_the_runtime(tmp_path):
-    """A policy that reads the overlap feature: its export carries the setting, and the placer rebuilds the
-    same 14-value neighbours as the environment (same trajectories within 1 mm, NBA scene 0, 5 s)."""
+def _feature_policy_replays(tmp_path, name: str, seed: int = 0, scale_column: int | None = None, **observation):
+    """A tiny policy trained (nominally) with these observation settings, recorded in the environment on 5 s
+    of NBA scene 0 and exported: (its scoring overrides, the exported placer, the placer's largest deviation)."""
     from dataclasses import replace
 
     import torch
@@ -70,6 +70,7 @@ def test_overlap_feature_travels_to_the_runtime(tmp_path):
     from rllabel.data import load_dataset
     from rllabel.envs import config_for
     from rllabel.envs.factory import make_world
+    from rllabel.envs.observations import observed_neighbour_dim
     from rllabel.evaluation.rollout import record
     from rllabel.export import export_onnx
     from rllabel.models.policy import load_policy, make_actor, policy_state
@@ -78,22 +79,32 @@ def test_overlap_feature_travels_to_the_runtime(tmp_path):
 
     ds = load_dataset("nba")
     cfg = config_for(ds)
-    cfg = replace(cfg, observation=replace(cfg.observation, overlap=True))
-    torch.manual_seed(0)
-    actor = make_actor(54, 14, 2, TINY)
+    cfg = replace(cfg, observation=replace(cfg.observation, **observation))
+    dims = (54, observed_neighbour_dim(cfg.observation), 2)
+    torch.manual_seed(seed)
+    actor = make_actor(*dims, TINY)
     actor.module[0].module.loc.weight.data.mul_(100.0)
-    ckpt = tmp_path / "overlap.pt"
-    torch.save(policy_state(actor, (54, 14, 2), TINY, "nba", {"env": cfg.to_dict()}), ckpt)
+    if scale_column is not None:  # make one neighbour value matter to the actions
+        actor.module[0].module.encoder.neighbour_embed[0].weight.data[:, scale_column].mul_(50.0)
+    ckpt = tmp_path / f"{name}.pt"
+    torch.save(policy_state(actor, dims, TINY, "nba", {"env": cfg.to_dict()}), ckpt)
     policy = load_policy(ckpt, config_for(ds))
-    assert policy.env_overrides["observation"].overlap  # scored with the observation it was trained on
     scene = ds.scenes[0]
     short = replace(scene, positions=scene.positions[:125], present=scene.present[:125])
     world = make_world([short], ds.kind, cfg)
     rec = record(world, policy)
-    export_onnx(ckpt, tmp_path / "overlap.onnx")
-    placer = LabelPlacer(tmp_path / "overlap.onnx")
+    export_onnx(ckpt, tmp_path / f"{name}.onnx")
+    placer = LabelPlacer(tmp_path / f"{name}.onnx")
+    return policy.env_overrides, placer, replay(placer, world, rec)
+
+
+def test_overlap_feature_travels_to_the_runtime(tmp_path):
+    """A policy that reads the overlap feature: its export carries the setting, and the placer rebuilds the
+    same 14-value neighbours as the environment (same trajectories within 1 mm, NBA scene 0, 5 s)."""
+    overrides, placer, deviation = _feature_policy_replays(tmp_path, "overlap", overlap=True)
+    assert overrides["observation"].overlap  # scored with the observation it was trained on
     assert placer.config.observation.overlap
-    assert replay(placer, world, rec) <= TOL_M
+    assert deviation <= TOL_M
 
 
 def test_aim_frame_travels_to_the_runtime_and_ignores_head_turns(tmp_path):
@@ -137,35 +148,7 @@ def test_crossing_feature_travels_to_the_runtime(tmp_path):
     """A policy that reads the crossing value: its export carries the setting and the placer rebuilds the values
     the environment computes, so the trajectories match within 1 mm over 5 s of NBA scene 0. (Lines that share
     an end, which the runtime and the environment would round apart, are tested in test_crossing_feature.py.)"""
-    from dataclasses import replace
-
-    import torch
-
-    from rllabel.data import load_dataset
-    from rllabel.envs import config_for
-    from rllabel.envs.factory import make_world
-    from rllabel.evaluation.rollout import record
-    from rllabel.export import export_onnx
-    from rllabel.models.policy import load_policy, make_actor, policy_state
-
-    from runtime_helpers import TINY
-
-    ds = load_dataset("nba")
-    cfg = config_for(ds)
-    cfg = replace(cfg, observation=replace(cfg.observation, crossing=True))
-    torch.manual_seed(1)
-    actor = make_actor(54, 14, 2, TINY)
-    actor.module[0].module.loc.weight.data.mul_(100.0)
-    actor.module[0].module.encoder.neighbour_embed[0].weight.data[:, 13].mul_(50.0)  # the crossing value matters
-    ckpt = tmp_path / "crossing.pt"
-    torch.save(policy_state(actor, (54, 14, 2), TINY, "nba", {"env": cfg.to_dict()}), ckpt)
-    policy = load_policy(ckpt, config_for(ds))
-    assert policy.env_overrides["observation"].crossing
-    scene = ds.scenes[0]
-    short = replace(scene, positions=scene.positions[:125], present=scene.present[:125])
-    world = make_world([short], ds.kind, cfg)
-    rec = record(world, policy)
-    export_onnx(ckpt, tmp_path / "crossing.onnx")
-    placer = LabelPlacer(tmp_path / "crossing.onnx")
+    overrides, placer, deviation = _feature_policy_replays(tmp_path, "crossing", seed=1, scale_column=13, crossing=True)
+    assert overrides["observation"].crossing
     assert placer.config.observation.crossing
-    assert replay(placer, world, rec) <= TOL_M
+    assert deviation <= TOL_M
