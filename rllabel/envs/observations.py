@@ -53,7 +53,7 @@ def neighbour_dim(overlap: bool = False, crossing: bool = False) -> int:
 
 def observed_neighbour_dim(observation) -> int:
     """Values per neighbour of an ``ObservationConfig``."""
-    return neighbour_dim(observation.overlap, getattr(observation, "crossing", False))
+    return neighbour_dim(observation.overlap, observation.crossing)
 
 
 CROSSING_MARGIN = 1e-9
@@ -67,7 +67,8 @@ def _crossing(proj: Projected, present, order, mask) -> np.ndarray:
 
     Why: leader crossings are the metric the learned policies lose to the force baseline on (docs/unseen.md).
     Whether two leader lines cross is a product of four orientation signs of the endpoints the neighbour
-    features already hold, which the encoder otherwise has to learn; this is the reward's and INT's own test.
+    features already hold, which the encoder otherwise has to learn; this is the INT metric's test, with a margin
+    (:data:`CROSSING_MARGIN`) so that lines sharing an end never count.
     """
     b, n = present.shape
     cm = crossing_matrix(proj.label_tan, proj.object_tan, present, CROSSING_MARGIN)  # [B, N, N]

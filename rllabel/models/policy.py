@@ -244,8 +244,8 @@ def load_policy(path, env_config=None, name: str = "rl", dataset: str | None = N
                            f"run on {dataset} ({BY_NAME[dataset].kind} settings)")
     actor, dims, model_cfg = actor_from_state(state, path)
     residual = state.get("residual_force") or None
-    overlap = trained_with_overlap(state)
-    trained_obs = trained_observation(state)
+    trained_obs = trained_observation(state)  # None for checkpoints written before the task travelled with them
+    overlap = bool(trained_obs is not None and trained_obs.overlap)
     crossing = bool(trained_obs is not None and trained_obs.crossing)
     if env_config is not None:
         from rllabel.envs.observations import SELF_DIM, neighbour_dim
@@ -269,11 +269,3 @@ def trained_observation(state: dict):
 
     env = state.get("env")
     return LabelEnvConfig.from_dict(env).observation if isinstance(env, dict) else None
-
-
-def trained_with_overlap(state: dict) -> bool:
-    """Whether a checkpoint's policy reads the overlap feature (``ObservationConfig.overlap``)."""
-    from rllabel.envs.config import LabelEnvConfig
-
-    env = state.get("env")  # checkpoints written before the configuration travelled with them have none
-    return isinstance(env, dict) and LabelEnvConfig.from_dict(env).observation.overlap

@@ -33,11 +33,11 @@ from typing import Callable, Hashable, Sequence
 import numpy as np
 
 from rllabel.envs.config import LabelEnvConfig, env_config
+from rllabel.errors import RLLabelError
 from rllabel.envs.observations import SELF_DIM, build_observation, screen_extents
 from rllabel.geometry.camera import DEFAULT_FOVY, DEFAULT_POS, SCREEN_H, SCREEN_W, Camera, head_rotation
 from rllabel.geometry.occlusion import Projected
 from rllabel.runtime.dynamics import impulse_force, substep
-from rllabel.errors import RLLabelError
 from rllabel.runtime.errors import PlacerInputError
 
 TIME_EPS = 1e-9
